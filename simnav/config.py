@@ -1,0 +1,363 @@
+"""Configuration: one frozen dataclass per component, YAML presets over the defaults, a strict loader.
+
+Every field states its unit in its name or its comment. Fields may carry validation metadata made with
+`spec(...)`: `ge` / `gt` / `le` / `lt` bounds and `choices`. The loader rejects unknown keys, wrong types and
+out-of-range values with a ConfigError that names the dotted key and what is allowed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import tempfile
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from simnav.errors import ConfigError
+from simnav.types import CameraModel
+from simnav.voxels import VoxelGridSpec
+
+T = TypeVar("T")
+
+
+def spec(default: Any, *, ge: float | None = None, gt: float | None = None, le: float | None = None,
+         lt: float | None = None, choices: tuple[Any, ...] | None = None, doc: str = "") -> Any:
+    """A dataclass field with a default and validation metadata (bounds, allowed values, a description)."""
+    meta = {"ge": ge, "gt": gt, "le": le, "lt": lt, "choices": choices, "doc": doc}
+    if isinstance(default, (list, dict)):
+        raise TypeError("use tuples for sequence defaults so configs stay immutable")
+    return field(default=default, metadata=meta)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Simulation components
+# ---------------------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """Intrinsics of the ZED2-like rectified stereo pair and its renderer.
+
+    The default is ZED2 VGA (672x376, fx 266 px) scaled by 2/3 to 448x256 with fx = fy = 188 px, which gives a
+    100 degree horizontal field of view: TinyRenderer draws a pair in about 40 ms at this size on 2 cores,
+    against about 90 ms at full VGA, which leaves room for perception at 10 Hz.
+    """
+
+    width_px: int = spec(448, ge=16, le=4096)
+    height_px: int = spec(256, ge=16, le=4096)
+    fx_px: float = spec(188.0, gt=0.0, doc="focal length along u (px)")
+    fy_px: float = spec(188.0, gt=0.0, doc="focal length along v (px)")
+    cx_px: float | None = spec(None, doc="principal point u (px); None = image centre (width-1)/2")
+    cy_px: float | None = spec(None, doc="principal point v (px); None = image centre (height-1)/2")
+    baseline_m: float = spec(0.12, gt=0.0, le=2.0)
+    near_m: float = spec(0.05, gt=0.0, doc="near clip plane (m); 0 gives NaN depth in pybullet")
+    far_m: float = spec(20.0, gt=0.0, le=1000.0, doc="far clip plane (m); depth is far_m where nothing is hit")
+    renderer: str = spec("tiny", choices=("tiny", "egl"))
+
+    def model(self) -> CameraModel:
+        """The CameraModel these settings describe (principal point resolved)."""
+        if self.far_m <= self.near_m:
+            raise ConfigError(f"camera.far_m: must be greater than camera.near_m ({self.near_m}), got {self.far_m}")
+        cx = (self.width_px - 1) / 2 if self.cx_px is None else self.cx_px
+        cy = (self.height_px - 1) / 2 if self.cy_px is None else self.cy_px
+        return CameraModel(self.width_px, self.height_px, self.fx_px, self.fy_px, float(cx), float(cy),
+                           self.baseline_m, self.near_m, self.far_m)
+
+
+@dataclass(frozen=True)
+class CameraMountConfig:
+    """Where the stereo pair sits on the robot (robot frame: x forward, y left, z up; origin on the ground).
+
+    The position is the midpoint between the two optical centres; the eyes sit at +-baseline/2 along robot y.
+    The default puts them 0.30 m above the ground, in front of and above every link so TinyRenderer never
+    renders from inside the robot.
+    """
+
+    x_m: float = spec(0.20, ge=-1.0, le=1.0)
+    y_m: float = spec(0.0, ge=-1.0, le=1.0)
+    z_m: float = spec(0.30, gt=0.0, le=3.0)
+    pitch_rad: float = spec(0.0, ge=-1.2, le=1.2, doc="downward tilt is positive (rad)")
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Photometric sensor model applied to rendered images; the default has ZED2-like strength.
+
+    `configs/sensor/ideal.yaml` turns every effect off; `configs/sensor/zed2.yaml` restates the defaults.
+    """
+
+    noise_std: float = spec(2.0, ge=0.0, le=50.0, doc="additive Gaussian noise, std in 8-bit grey levels")
+    shot_noise: float = spec(0.02, ge=0.0, le=1.0, doc="signal-dependent noise: std = shot_noise*sqrt(I*255)")
+    exposure_mismatch: float = spec(0.03, ge=0.0, le=0.5, doc="std of the right eye's relative gain vs the left")
+    brightness_offset_std: float = spec(2.0, ge=0.0, le=50.0, doc="std of the right eye's offset (grey levels)")
+    blur_sigma_px: float = spec(0.5, ge=0.0, le=5.0, doc="Gaussian optical blur (px); 0 disables it")
+    vignetting: float = spec(0.1, ge=0.0, le=0.9, doc="relative darkening at the image corners")
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Jackal-like skid-steer robot: command limits and drive parameters (hardware limits 2.0 m/s, 4.0 rad/s)."""
+
+    max_v_mps: float = spec(2.0, gt=0.0, le=2.0)
+    max_w_radps: float = spec(4.0, gt=0.0, le=4.0)
+    max_acc_mps2: float = spec(10.0, gt=0.0, le=20.0, doc="linear acceleration limit (m/s^2)")
+    max_alpha_radps2: float = spec(20.0, gt=0.0, le=80.0, doc="angular acceleration limit (rad/s^2)")
+    wheel_friction: float = spec(1.0, gt=0.0, le=10.0, doc="lateral/longitudinal friction coefficient")
+    motor_force_n: float = spec(40.0, gt=0.0, doc="max wheel motor torque (N m)")
+    skid_factor: float = spec(1.0, ge=1.0, le=3.0,
+                              doc="effective track / geometric track; >1 when wheel slip resists turning")
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """Physics stepping."""
+
+    rate_hz: int = spec(240, ge=30, le=2000)
+    gravity_mps2: float = spec(9.81, ge=0.0, le=30.0)
+    solver_iterations: int = spec(50, ge=1, le=500)
+
+
+@dataclass(frozen=True)
+class OccupancyConfig:
+    """The camera-frame voxel ROI of ground truth and perception (see simnav.voxels for the convention).
+
+    Defaults are the paper's own-robot preset: 64^3 voxels of 0.1 m, x in [-3.2, 3.2), y in [-6.3, 0.1),
+    z in [0, 6.4) m.
+    """
+
+    n_voxels: int = spec(64, choices=(8, 16, 32, 64, 128))
+    voxel_size_m: float = spec(0.1, gt=0.0, le=5.0)
+    x_min_m: float = spec(-3.2)
+    y_min_m: float = spec(-6.3)
+    z_min_m: float = spec(0.0, ge=0.0)
+
+    def grid(self) -> VoxelGridSpec:
+        """The VoxelGridSpec these settings describe."""
+        return VoxelGridSpec(self.n_voxels, self.voxel_size_m, self.x_min_m, self.y_min_m, self.z_min_m)
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """How worlds are dressed when built: texture strength and randomisation."""
+
+    texture_strength: float | None = spec(None, ge=0.0, le=1.0,
+                                          doc="overrides every surface's texture contrast; None keeps the world's")
+    texture_px: int = spec(256, choices=(64, 128, 256, 512, 1024), doc="texture image size (px)")
+    randomize_textures: bool = spec(False, doc="draw new texture patterns and colours from the seed")
+    randomize_lighting: bool = spec(False, doc="draw the light direction and shading from the seed")
+    light_direction: tuple[float, float, float] = spec((0.4, -0.3, 1.0), doc="direction towards the light")
+
+
+@dataclass(frozen=True)
+class SimnavConfig:
+    """Everything one run needs. Later components add their sections here."""
+
+    seed: int = spec(0, ge=0)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    mount: CameraMountConfig = field(default_factory=CameraMountConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    occupancy: OccupancyConfig = field(default_factory=OccupancyConfig)
+    world: WorldConfig = field(default_factory=WorldConfig)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Strict loading
+# ---------------------------------------------------------------------------------------------------------------
+
+
+def _type_name(tp: Any) -> str:
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(_type_name(a) for a in typing.get_args(tp))
+    if origin is tuple:
+        return "list of " + _type_name(typing.get_args(tp)[0])
+    if tp is type(None):
+        return "null"
+    return getattr(tp, "__name__", str(tp))
+
+
+def _coerce(value: Any, tp: Any, key: str) -> Any:
+    """Check `value` against the annotation `tp` and convert it (ints to floats, lists to tuples)."""
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _coerce(value, arg, key)
+            except ConfigError:
+                continue
+        raise ConfigError(f"{key}: expected {_type_name(tp)}, got {value!r}")
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{key}: expected {_type_name(tp)}, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(v, args[0], f"{key}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ConfigError(f"{key}: expected a list of {len(args)} values, got {value!r}")
+        return tuple(_coerce(v, a, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True)))
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise ConfigError(f"{key}: expected a mapping of {sorted(f.name for f in dataclasses.fields(tp))}")
+        return _build(tp, value, key + ".")
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key}: expected true or false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{key}: expected an integer, got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{key}: expected a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{key}: expected a finite number, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{key}: expected a string, got {value!r}")
+        return value
+    if tp is Any:
+        return value
+    raise ConfigError(f"{key}: unsupported config type {tp!r}")
+
+
+def _check_range(value: Any, meta: typing.Mapping[str, Any], key: str) -> None:
+    if value is None:
+        return
+    choices = meta.get("choices")
+    if choices is not None and value not in choices:
+        raise ConfigError(f"{key}: must be one of {', '.join(map(str, choices))}; got {value!r}")
+    for bound, ok, word in (("ge", lambda v, b: v >= b, ">="), ("gt", lambda v, b: v > b, ">"),
+                            ("le", lambda v, b: v <= b, "<="), ("lt", lambda v, b: v < b, "<")):
+        b = meta.get(bound)
+        if b is not None and isinstance(value, (int, float)) and not ok(value, b):
+            raise ConfigError(f"{key}: must be {word} {b}; got {value!r}")
+
+
+def _build(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
+    """Construct dataclass `cls` from a mapping, validating every key."""
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(f"{prefix}{unknown[0]}: unknown key; allowed keys are {', '.join(sorted(fields))}")
+    kwargs = {}
+    for name, value in data.items():
+        key = prefix + name
+        coerced = _coerce(value, hints[name], key)
+        _check_range(coerced, fields[name].metadata, key)
+        kwargs[name] = coerced
+    try:
+        return cls(**kwargs)
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"{prefix.rstrip('.') or cls.__name__}: {exc}") from None
+
+
+def to_dict(cfg: Any) -> Any:
+    """A config dataclass as plain YAML-friendly data (tuples become lists)."""
+    if dataclasses.is_dataclass(cfg):
+        return {f.name: to_dict(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)}
+    if isinstance(cfg, tuple):
+        return [to_dict(v) for v in cfg]
+    return cfg
+
+
+def deep_merge(base: dict[str, Any], update: dict[str, Any]) -> dict[str, Any]:
+    """Merge `update` into a copy of `base`; nested mappings merge key by key."""
+    merged = dict(base)
+    for key, value in update.items():
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = deep_merge(merged[key], value)
+        else:
+            merged[key] = value
+    return merged
+
+
+def parse_override(text: str) -> dict[str, Any]:
+    """Turn one `a.b.c=value` override into a nested mapping; the value is read as YAML (numbers, lists...)."""
+    if "=" not in text:
+        raise ConfigError(f"--set {text!r}: expected KEY=VALUE, e.g. --set camera.width_px=320")
+    key, raw = text.split("=", 1)
+    key = key.strip()
+    if not key or any(not part for part in key.split(".")):
+        raise ConfigError(f"--set {text!r}: the key must be dotted names, e.g. robot.max_v_mps")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError:
+        value = raw
+    nested: dict[str, Any] = value
+    for part in reversed(key.split(".")):
+        nested = {part: nested}
+    return nested
+
+
+def read_yaml_mapping(path: Path) -> dict[str, Any]:
+    """Read a YAML file that must hold a mapping (or be empty)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file {path} not found; pass an existing YAML file")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise ConfigError(f"config file {path}: malformed YAML{where}; fix the syntax") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"config file {path}: expected a mapping of sections at the top level")
+    return data
+
+
+def load_config(cls: type[T] = SimnavConfig, files: typing.Sequence[Path | str] = (),
+                overrides: typing.Sequence[str] = ()) -> T:
+    """Resolve a config: dataclass defaults, then each YAML file in order, then `--set` overrides.
+
+    Args:
+        cls: the top-level config dataclass.
+        files: YAML presets, later ones win.
+        overrides: `a.b=value` strings, applied last.
+
+    Raises:
+        ConfigError: naming the first bad key.
+    """
+    data: dict[str, Any] = {}
+    for f in files:
+        data = deep_merge(data, read_yaml_mapping(Path(f)))
+    for text in overrides:
+        data = deep_merge(data, parse_override(text))
+    return _build(cls, data)
+
+
+def replace(cfg: T, **changes: Any) -> T:
+    """`dataclasses.replace` that validates the new values like the loader does."""
+    merged = deep_merge(to_dict(cfg), to_dict(changes))
+    return _build(type(cfg), merged)
+
+
+def save_config(cfg: Any, path: Path | str) -> None:
+    """Write a resolved config as YAML atomically (temporary file, then rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".yaml")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            yaml.safe_dump(to_dict(cfg), fh, sort_keys=False)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
