@@ -163,3 +163,24 @@ class ComputeRecord:
     def total_ms(self) -> float:
         """Sum of all stage times (ms)."""
         return float(sum(self.stage_ms.values()))
+
+
+@dataclass(frozen=True)
+class Lighting:
+    """Directional lighting passed to pybullet's renderer (TinyRenderer and EGL).
+
+    Attributes:
+        direction: (3,) world-frame vector pointing from the scene towards the light.
+        color: (3,) RGB light colour in [0, 1].
+        ambient: ambient coefficient in [0, 1].
+        diffuse: diffuse coefficient in [0, 1].
+        specular: specular coefficient in [0, 1].
+        shadows: whether the renderer casts shadows.
+    """
+
+    direction: tuple[float, float, float] = (0.4, -0.3, 1.0)
+    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    ambient: float = 0.6
+    diffuse: float = 0.35
+    specular: float = 0.05
+    shadows: bool = False
