@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
-import tempfile
 import types
 import typing
 from dataclasses import dataclass, field
@@ -20,6 +18,7 @@ from typing import Any, TypeVar
 import yaml
 
 from simnav.errors import ConfigError
+from simnav.io import atomic_write_bytes
 from simnav.types import CameraModel
 from simnav.voxels import VoxelGridSpec
 
@@ -351,13 +350,4 @@ def replace(cfg: T, **changes: Any) -> T:
 
 def save_config(cfg: Any, path: Path | str) -> None:
     """Write a resolved config as YAML atomically (temporary file, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".yaml")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            yaml.safe_dump(to_dict(cfg), fh, sort_keys=False)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_bytes(path, yaml.safe_dump(to_dict(cfg), sort_keys=False).encode())

@@ -1,0 +1,50 @@
+"""Atomic output helpers: a file or a folder of files appears whole or not at all."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+
+@contextlib.contextmanager
+def atomic_output_dir(out_dir: Path | str) -> Iterator[Path]:
+    """Yield a staging folder whose files are moved into `out_dir` only if the block succeeds.
+
+    The staging folder sits next to `out_dir` (same file system, so the moves are renames). On an exception it is
+    removed and `out_dir` is left as it was: a new folder is never created half-full.
+    """
+    out_dir = Path(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.tmp-"))
+    try:
+        yield staging
+        if not out_dir.exists():
+            os.replace(staging, out_dir)
+            return
+        for item in staging.iterdir():
+            target = out_dir / item.name
+            if target.is_dir() and not item.is_dir():
+                raise IsADirectoryError(f"{target} is a folder; cannot replace it with a file")
+            if target.is_dir():
+                shutil.rmtree(target)
+            os.replace(item, target)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def atomic_write_bytes(path: Path | str, data: bytes) -> None:
+    """Write `data` to `path` through a temporary file in the same folder and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.tmp-")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
