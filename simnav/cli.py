@@ -1,0 +1,95 @@
+"""The `simnav` command line. Each command is a thin wrapper over a library function that tests call directly.
+
+Errors a user can fix (bad config, missing world, pose in an obstacle...) print one line and exit with code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from simnav.config import SimnavConfig, load_config
+from simnav.errors import SimnavError
+from simnav.types import Pose2D
+
+
+class UsageError(SimnavError):
+    """A command-line argument is malformed."""
+
+
+def parse_pose(text: str) -> Pose2D:
+    """Parse `x,y,yaw` (metres, metres, radians) into a Pose2D; yaw may be left out."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) not in (2, 3):
+        raise UsageError(f"--pose {text!r}: expected x,y or x,y,yaw in metres and radians, e.g. --pose 1.0,2.0,0.5")
+    return Pose2D(*values)
+
+
+def add_config_options(parser: argparse.ArgumentParser) -> None:
+    """The options every command shares: presets, overrides and the seed."""
+    parser.add_argument("--config", action="append", default=[], metavar="YAML",
+                        help="a YAML preset over the defaults; repeat to stack (later ones win)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                        help="override one config value, e.g. --set camera.width_px=320; repeatable")
+    parser.add_argument("--seed", type=int, default=None, help="seed of every random stream (default: config seed)")
+
+
+def resolve_config(args: argparse.Namespace) -> SimnavConfig:
+    """Defaults, then --config files, then --set overrides, then --seed."""
+    overrides = list(args.overrides)
+    if args.seed is not None:
+        overrides.append(f"seed={args.seed}")
+    return load_config(SimnavConfig, [Path(p) for p in args.config], overrides)
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    """Render a world through the robot's eyes."""
+    from simnav.sim.snapshot import render_snapshot
+
+    cfg = resolve_config(args)
+    pose = parse_pose(args.pose) if args.pose else None
+    paths = render_snapshot(args.world, Path(args.out), cfg, pose)
+    print(f"wrote {len(paths)} files to {args.out}: " + ", ".join(p.name for p in paths))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every subcommand."""
+    parser = argparse.ArgumentParser(prog="simnav", description=__doc__.splitlines()[0])
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress at INFO level")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    render = sub.add_parser("render", help="render a world from the robot's camera: images, depth, occupancy")
+    render.add_argument("--world", default="office",
+                        help="world source: a name under worlds/, a YAML path, barn:N, random:KIND:SEED")
+    render.add_argument("--out", required=True, help="output folder")
+    render.add_argument("--pose", default=None, help="robot pose x,y[,yaw] in the world frame (default: start)")
+    add_config_options(render)
+    render.set_defaults(func=cmd_render)
+    return parser
+
+
+def run(argv: Sequence[str] | None = None) -> int:
+    """Parse `argv` and run the command; user errors become one line on stderr and exit code 2."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(message)s")
+    try:
+        return int(args.func(args))
+    except SimnavError as exc:
+        print(f"simnav {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"simnav {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+def main() -> None:
+    """Console-script entry point."""
+    sys.exit(run())

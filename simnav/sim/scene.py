@@ -1,0 +1,94 @@
+"""A simulated scene: one pybullet client with a world, the robot, its stereo rig and its collision monitor."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from simnav.config import SimnavConfig
+from simnav.errors import PoseError
+from simnav.sim.client import connect, disconnect
+from simnav.sim.contacts import CollisionMonitor, bodies_touching
+from simnav.sim.robot import JackalRobot
+from simnav.sim.sensor_model import SensorModel
+from simnav.sim.stereo import StereoRig
+from simnav.sim.world_builder import BuiltWorld, build_world
+from simnav.sim.world_sources import resolve_world
+from simnav.sim.world_spec import WorldSpec
+from simnav.types import Pose2D, StereoFrame
+
+# Independent random streams of one scene, split from its seed so that changing one consumer does not shift
+# the numbers another one draws.
+_STREAMS = ("world", "sensor", "spare")
+
+
+@dataclass
+class Scene:
+    """Everything that lives in one physics client. Close it (or use it as a context manager) when done."""
+
+    client: int
+    config: SimnavConfig
+    world: BuiltWorld
+    robot: JackalRobot
+    rig: StereoRig
+    collisions: CollisionMonitor
+    time_s: float = 0.0
+
+    def render(self) -> StereoFrame:
+        """Render the stereo pair from the robot's current pose at the current simulated time."""
+        return self.rig.render(self.robot.world_T_robot(), self.time_s)
+
+    def close(self) -> None:
+        """Disconnect the physics client."""
+        disconnect(self.client)
+
+    def __enter__(self) -> Scene:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def check_pose_in_bounds(spec: WorldSpec, pose: Pose2D) -> None:
+    """Raise PoseError when `pose` lies outside the world's navigable bounds."""
+    xmin, ymin, xmax, ymax = spec.bounds_xy
+    if not (xmin <= pose.x_m <= xmax and ymin <= pose.y_m <= ymax) or not math.isfinite(pose.yaw_rad):
+        raise PoseError(f"pose ({pose.x_m:g}, {pose.y_m:g}) is outside world '{spec.name}' bounds "
+                        f"x in [{xmin:g}, {xmax:g}], y in [{ymin:g}, {ymax:g}]; pick a pose inside")
+
+
+def open_scene(world: str | WorldSpec, cfg: SimnavConfig, pose: Pose2D | None = None) -> Scene:
+    """Build a world, place the robot and mount the stereo rig in a new pybullet client.
+
+    Args:
+        world: a world source ("office", "barn:3", "random:cluttered:7", a path) or a resolved WorldSpec.
+        cfg: the resolved configuration; `cfg.seed` seeds texture randomisation and the sensor model.
+        pose: where to place the robot; the world's start pose when None.
+
+    Raises:
+        WorldError: the world cannot be resolved or built.
+        PoseError: the pose is outside the world or the robot would overlap an obstacle there.
+    """
+    spec = resolve_world(world) if isinstance(world, str) else world
+    pose = spec.start if pose is None else pose
+    check_pose_in_bounds(spec, pose)
+    camera = cfg.camera.model()
+    world_rng, sensor_rng, _ = (np.random.default_rng(s) for s in np.random.SeedSequence(cfg.seed).spawn(len(_STREAMS)))
+    client = connect(cfg.camera.renderer, cfg.physics.gravity_mps2, cfg.physics.rate_hz, cfg.physics.solver_iterations)
+    try:
+        built = build_world(spec, client, cfg.world, world_rng)
+        robot = JackalRobot(client, cfg.robot, cfg.physics.rate_hz, pose)
+        touching = bodies_touching(client, robot.body_id, [built.ground_id])
+        if touching:
+            names = ", ".join(sorted({built.body_names.get(b, str(b)) for b in touching}))
+            raise PoseError(f"pose ({pose.x_m:g}, {pose.y_m:g}, {pose.yaw_rad:g}) puts the robot inside {names} "
+                            f"in world '{spec.name}'; pick a free pose")
+        rig = StereoRig(client, camera, cfg.mount, SensorModel(cfg.sensor, sensor_rng), cfg.camera.renderer,
+                        built.lighting)
+        monitor = CollisionMonitor(client, robot.body_id, [built.ground_id], built.body_names)
+    except BaseException:
+        disconnect(client)
+        raise
+    return Scene(client=client, config=cfg, world=built, robot=robot, rig=rig, collisions=monitor)

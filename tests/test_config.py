@@ -1,0 +1,86 @@
+from pathlib import Path
+
+import pytest
+import yaml
+
+from simnav.config import CameraConfig, SimnavConfig, load_config, parse_override, save_config, to_dict
+from simnav.errors import ConfigError
+from simnav.resources import configs_dir
+
+
+def test_defaults_are_valid_and_resolve_camera():
+    cfg = load_config()
+    cam = cfg.camera.model()
+    assert cam.cx_px == pytest.approx((cfg.camera.width_px - 1) / 2)
+    assert cfg.camera.baseline_m == pytest.approx(0.12)
+
+
+@pytest.mark.parametrize(
+    "override, fragment",
+    [
+        ("camera.fx_px=-1", "camera.fx_px: must be > 0"),
+        ("camera.fx_px=0", "camera.fx_px: must be > 0"),
+        ("camera.near_m=0", "camera.near_m: must be > 0"),
+        ("camera.bogus=1", "camera.bogus: unknown key; allowed keys are"),
+        ("camera.renderer=opengl", "camera.renderer: must be one of tiny, egl"),
+        ("camera.width_px=3.5", "camera.width_px: expected an integer"),
+        ("robot.max_v_mps=3", "robot.max_v_mps: must be <= 2.0"),
+        ("occupancy.n_voxels=48", "occupancy.n_voxels: must be one of"),
+        ("physics.rate_hz=fast", "physics.rate_hz: expected an integer"),
+        ("nosection.key=1", "nosection: unknown key"),
+    ],
+)
+def test_bad_values_name_the_key(override, fragment):
+    with pytest.raises(ConfigError) as err:
+        load_config(overrides=[override])
+    assert fragment in str(err.value)
+    assert "\n" not in str(err.value)
+
+
+def test_files_then_overrides_stack(tmp_path: Path):
+    a = tmp_path / "a.yaml"
+    a.write_text("camera:\n  width_px: 320\n  height_px: 200\n")
+    b = tmp_path / "b.yaml"
+    b.write_text("camera:\n  width_px: 400\n")
+    cfg = load_config(SimnavConfig, [a, b], ["camera.fx_px=100"])
+    assert (cfg.camera.width_px, cfg.camera.height_px, cfg.camera.fx_px) == (400, 200, 100.0)
+
+
+def test_override_values_are_yaml_typed():
+    assert parse_override("world.light_direction=[1, 2, 3]") == {"world": {"light_direction": [1, 2, 3]}}
+    cfg = load_config(overrides=["world.light_direction=[1, 2, 3]", "world.randomize_textures=true"])
+    assert cfg.world.light_direction == (1.0, 2.0, 3.0)
+    assert cfg.world.randomize_textures is True
+    with pytest.raises(ConfigError, match="expected KEY=VALUE"):
+        parse_override("camera.width_px")
+
+
+def test_far_must_exceed_near():
+    with pytest.raises(ConfigError, match="camera.far_m"):
+        CameraConfig(near_m=5.0, far_m=1.0).model()
+
+
+def test_malformed_and_missing_files(tmp_path: Path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("camera: [unclosed\n")
+    with pytest.raises(ConfigError, match="malformed YAML"):
+        load_config(files=[bad])
+    with pytest.raises(ConfigError, match="not found"):
+        load_config(files=[tmp_path / "missing.yaml"])
+
+
+def test_saved_config_loads_back_identically(tmp_path: Path):
+    cfg = load_config(overrides=["seed=7", "camera.width_px=320", "sensor.noise_std=0"])
+    save_config(cfg, tmp_path / "config.yaml")
+    assert load_config(files=[tmp_path / "config.yaml"]) == cfg
+    assert yaml.safe_load((tmp_path / "config.yaml").read_text()) == to_dict(cfg)
+
+
+def _simnav_presets() -> list[Path]:
+    # configs/models holds network presets with their own schema; tested with the network.
+    return sorted(p for p in configs_dir().rglob("*.yaml") if "models" not in p.relative_to(configs_dir()).parts)
+
+
+@pytest.mark.parametrize("preset", _simnav_presets(), ids=lambda p: str(p.relative_to(configs_dir())))
+def test_every_shipped_preset_loads(preset: Path):
+    load_config(files=[preset])
