@@ -154,6 +154,72 @@ class WorldConfig:
 
 
 @dataclass(frozen=True)
+class SgbmConfig:
+    """OpenCV StereoSGBM settings of the classical `sgbm` perception backend (the paper's standard pipeline).
+
+    P1 and P2 are `p1_factor * block_size^2` and `p2_factor * block_size^2` on the grey image, OpenCV's
+    recommended smoothness penalties. 64 disparities at the default camera (fx 188 px, b 0.12 m) reach down
+    to 0.35 m.
+    """
+
+    num_disparities: int = spec(64, ge=16, le=512, doc="search range (px), a multiple of 16")
+    block_size: int = spec(5, ge=1, le=21, doc="matching block edge (px), odd")
+    p1_factor: int = spec(8, ge=0, le=64)
+    p2_factor: int = spec(32, ge=0, le=256)
+    uniqueness_ratio: int = spec(10, ge=0, le=100, doc="margin (%) by which the best match must win")
+    speckle_window_size: int = spec(100, ge=0, le=1000, doc="max size (px) of a disparity blob treated as noise")
+    speckle_range: int = spec(2, ge=0, le=64)
+    disp12_max_diff: int = spec(1, ge=-1, le=64, doc="left-right consistency tolerance (px); -1 disables it")
+    pre_filter_cap: int = spec(63, ge=1, le=63)
+    mode: str = spec("sgbm3way", choices=("sgbm", "sgbm3way", "hh", "hh4"))
+    max_depth_m: float = spec(20.0, gt=0.0, doc="points farther than this are dropped (m)")
+
+    def __post_init__(self) -> None:
+        if self.num_disparities % 16:
+            raise ValueError(f"num_disparities must be a multiple of 16, got {self.num_disparities}")
+        if self.block_size % 2 == 0:
+            raise ValueError(f"block_size must be odd, got {self.block_size}")
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    """Which perception backend turns stereo pairs into occupancy, and its settings."""
+
+    backend: str = spec("sgbm", choices=("oracle", "sgbm", "stereovoxelnet"))
+    checkpoint: str | None = spec(None, doc="StereoVoxelNet checkpoint path; None = the shipped one")
+    model: str = spec("sim", doc="StereoVoxelNet preset under configs/models/ (or a YAML path) when no checkpoint")
+    threads: int = spec(2, ge=1, le=256, doc="torch intra-op threads")
+    sgbm: SgbmConfig = field(default_factory=SgbmConfig)
+
+
+@dataclass(frozen=True)
+class EarlyExitConfig:
+    """How deep the octree decoder goes on the next tick (levels 1 = 8^3 ... 4 = 64^3).
+
+    The region p' is a box in the camera frame (x right, y down, z forward, metres); a bound left as None spans
+    the whole ROI, and `region_z_max_m` None is the near half of the ROI depth, as in the paper's code.
+    """
+
+    policy: str = spec("paper", choices=("paper", "always-full", "fixed", "hysteresis"))
+    min_level: int = spec(1, ge=1, le=4)
+    max_level: int = spec(4, ge=1, le=4)
+    start_level: int = spec(4, ge=1, le=4, doc="level of the first tick")
+    fixed_level: int = spec(4, ge=1, le=4, doc="the level of the `fixed` policy")
+    threshold: float = spec(0.5, gt=0.0, lt=1.0, doc="occupancy probability that counts as occupied")
+    region_x_half_width_m: float | None = spec(None, gt=0.0)
+    region_y_min_m: float | None = spec(None)
+    region_y_max_m: float | None = spec(None)
+    region_z_max_m: float | None = spec(None, gt=0.0)
+    clear_ticks_to_coarsen: int = spec(3, ge=1, le=100, doc="hysteresis: clear ticks in a row before going coarser")
+    lookahead_s: float = spec(1.5, ge=0.0, le=20.0, doc="hysteresis: region depth grows by speed x this (s)")
+    min_lookahead_m: float = spec(1.5, gt=0.0, doc="hysteresis: region depth at standstill (m)")
+
+    def __post_init__(self) -> None:
+        if self.min_level > self.max_level:
+            raise ValueError(f"min_level ({self.min_level}) exceeds max_level ({self.max_level})")
+
+
+@dataclass(frozen=True)
 class SimnavConfig:
     """Everything one run needs. Later components add their sections here."""
 
@@ -165,6 +231,8 @@ class SimnavConfig:
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     occupancy: OccupancyConfig = field(default_factory=OccupancyConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    early_exit: EarlyExitConfig = field(default_factory=EarlyExitConfig)
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -170,3 +170,20 @@ def backproject_depth(depth_m: np.ndarray, K: np.ndarray, max_depth_m: float | N
     x = (u - K[0, 2]) * z / K[0, 0]
     y = (v - K[1, 2]) * z / K[1, 1]
     return np.stack([x, y, z], axis=1)
+
+
+def depth_to_occupancy(depth_m: np.ndarray, K: np.ndarray, spec: VoxelGridSpec,
+                       max_depth_m: float | None = None) -> OccupancyPyramid:
+    """Back-project a z-depth image, keep the points inside the ROI and voxelise them into a pyramid.
+
+    Args:
+        depth_m: (H, W) z-depth of the left eye (m); invalid pixels are NaN, <= 0 or >= `max_depth_m`.
+        K: (3, 3) intrinsics of the left eye.
+        spec: camera-frame ROI and resolution.
+        max_depth_m: pixels at or beyond this depth are dropped (the far plane: nothing was hit).
+
+    Returns:
+        A 4-level pyramid of 0/1 float32 grids, indexed [ix, iy, iz].
+    """
+    points = backproject_depth(depth_m, K, max_depth_m=max_depth_m)
+    return OccupancyPyramid.from_finest(voxelize_points(points, spec), spec)

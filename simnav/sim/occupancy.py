@@ -14,7 +14,7 @@ from typing import Protocol
 import numpy as np
 
 from simnav.types import StereoFrame
-from simnav.voxels import OccupancyPyramid, VoxelGridSpec, backproject_depth, voxelize_points
+from simnav.voxels import OccupancyPyramid, VoxelGridSpec, depth_to_occupancy
 
 
 class SolidGeometry(Protocol):
@@ -37,8 +37,7 @@ def visible_occupancy(frame: StereoFrame, spec: VoxelGridSpec) -> OccupancyPyram
     Returns:
         A 4-level pyramid of 0/1 float32 grids, indexed [ix, iy, iz].
     """
-    points = backproject_depth(frame.depth_m, frame.camera.K, max_depth_m=frame.camera.far_m * 0.999)
-    return OccupancyPyramid.from_finest(voxelize_points(points, spec), spec)
+    return depth_to_occupancy(frame.depth_m, frame.camera.K, spec, max_depth_m=frame.camera.far_m * 0.999)
 
 
 def _subvoxel_offsets(samples_per_axis: int, voxel_size_m: float) -> np.ndarray:

@@ -1,0 +1,168 @@
+"""Early-exit policies: choose the next tick's octree level from what this tick saw.
+
+Levels: 1 = coarsest (8^3) ... 4 = finest (64^3). A policy is a small object with its parameters from
+`EarlyExitConfig`; `next_level` is called once per perception tick with the pyramid just decoded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from simnav.config import EarlyExitConfig
+from simnav.errors import ConfigError
+from simnav.voxels import OccupancyPyramid, VoxelGridSpec
+
+
+@dataclass(frozen=True)
+class Region:
+    """A box in the camera frame (x right, y down, z forward; metres); None spans the whole ROI."""
+
+    x_half_width_m: float | None = None
+    y_min_m: float | None = None
+    y_max_m: float | None = None
+    z_max_m: float | None = None
+
+    def mask(self, spec: VoxelGridSpec, level: int) -> np.ndarray:
+        """(g, g, g) bool: voxels of `level` whose centre lies in the region."""
+        centres = spec.centres(level)
+        inside = np.ones(centres.shape[:3], dtype=bool)
+        x, y, z = centres[..., 0], centres[..., 1], centres[..., 2]
+        if self.x_half_width_m is not None:
+            inside &= np.abs(x) <= self.x_half_width_m
+        if self.y_min_m is not None:
+            inside &= y >= self.y_min_m
+        if self.y_max_m is not None:
+            inside &= y <= self.y_max_m
+        z_max = spec.min_m[2] + spec.n_voxels * spec.voxel_size_m / 2 if self.z_max_m is None else self.z_max_m
+        inside &= z <= z_max
+        return inside
+
+
+def occupied_in_region(pyramid: OccupancyPyramid, level: int, region: Region, threshold: float) -> bool:
+    """True when any voxel of `level` inside `region` has probability >= threshold."""
+    return bool((pyramid.probability(level)[region.mask(pyramid.spec, level)] >= threshold).any())
+
+
+class EarlyExitPolicy(Protocol):
+    """Chooses the octree level of the next perception tick."""
+
+    name: str
+
+    def reset(self) -> int:
+        """Forget history; return the level of the first tick."""
+        ...
+
+    def next_level(self, pyramid: OccupancyPyramid, level: int, speed_mps: float = 0.0) -> int:
+        """The level for the next tick, given this tick's pyramid decoded to `level` and the robot's speed."""
+        ...
+
+
+class AlwaysFull:
+    """Decode every level on every tick (no early exit)."""
+
+    name = "always-full"
+
+    def __init__(self, cfg: EarlyExitConfig) -> None:
+        self.level = cfg.max_level
+
+    def reset(self) -> int:
+        """The first tick decodes everything."""
+        return self.level
+
+    def next_level(self, pyramid: OccupancyPyramid, level: int, speed_mps: float = 0.0) -> int:
+        """Always the finest level allowed."""
+        return self.level
+
+
+class Fixed:
+    """Decode a fixed number of levels every tick."""
+
+    name = "fixed"
+
+    def __init__(self, cfg: EarlyExitConfig) -> None:
+        self.level = cfg.fixed_level
+
+    def reset(self) -> int:
+        """The fixed level."""
+        return self.level
+
+    def next_level(self, pyramid: OccupancyPyramid, level: int, speed_mps: float = 0.0) -> int:
+        """The fixed level."""
+        return self.level
+
+
+class PaperPolicy:
+    """The paper's rule: one level coarser when the region p' ahead is clear, one level finer otherwise.
+
+    The published node looks at the near half of the depth axis over the whole width and height; that is the
+    default region here. Bounded to [min_level, max_level].
+    """
+
+    name = "paper"
+
+    def __init__(self, cfg: EarlyExitConfig) -> None:
+        self.cfg = cfg
+        self.region = Region(cfg.region_x_half_width_m, cfg.region_y_min_m, cfg.region_y_max_m, cfg.region_z_max_m)
+
+    def reset(self) -> int:
+        """Start at the configured level."""
+        return min(max(self.cfg.start_level, self.cfg.min_level), self.cfg.max_level)
+
+    def next_level(self, pyramid: OccupancyPyramid, level: int, speed_mps: float = 0.0) -> int:
+        """Coarser by one if nothing is occupied in p', finer by one otherwise."""
+        clear = not occupied_in_region(pyramid, level, self.region, self.cfg.threshold)
+        step = -1 if clear else 1
+        return min(max(level + step, self.cfg.min_level), self.cfg.max_level)
+
+
+class HysteresisPolicy:
+    """Finer at once when something is in the way, coarser only after a run of clear ticks.
+
+    The paper's rule flips a level on every tick and looks at a fixed region; here the region's depth grows
+    with speed (`min_lookahead_m + speed * lookahead_s`, i.e. how far the robot travels before it could
+    react), an obstacle jumps straight to the finest level (a level-by-level climb costs one tick per
+    level while the robot closes in), and the decoder coarsens by one level only after
+    `clear_ticks_to_coarsen` clear ticks in a row, which removes the paper rule's oscillation.
+    """
+
+    name = "hysteresis"
+
+    def __init__(self, cfg: EarlyExitConfig) -> None:
+        self.cfg = cfg
+        self._clear_ticks = 0
+
+    def reset(self) -> int:
+        """Start at the configured level with no clear history."""
+        self._clear_ticks = 0
+        return min(max(self.cfg.start_level, self.cfg.min_level), self.cfg.max_level)
+
+    def region(self, speed_mps: float) -> Region:
+        """The region p' for the current speed."""
+        depth = self.cfg.min_lookahead_m + max(speed_mps, 0.0) * self.cfg.lookahead_s
+        return Region(self.cfg.region_x_half_width_m, self.cfg.region_y_min_m, self.cfg.region_y_max_m, depth)
+
+    def next_level(self, pyramid: OccupancyPyramid, level: int, speed_mps: float = 0.0) -> int:
+        """Finest level on an obstacle; one coarser after enough clear ticks; otherwise stay."""
+        if occupied_in_region(pyramid, level, self.region(speed_mps), self.cfg.threshold):
+            self._clear_ticks = 0
+            return self.cfg.max_level
+        self._clear_ticks += 1
+        if self._clear_ticks >= self.cfg.clear_ticks_to_coarsen:
+            self._clear_ticks = 0
+            return max(level - 1, self.cfg.min_level)
+        return level
+
+
+POLICIES: dict[str, type] = {p.name: p for p in (PaperPolicy, AlwaysFull, Fixed, HysteresisPolicy)}
+
+
+def make_policy(cfg: EarlyExitConfig) -> EarlyExitPolicy:
+    """Build the policy named by `cfg.policy`."""
+    try:
+        return POLICIES[cfg.policy](cfg)
+    except KeyError:
+        raise ConfigError(f"early_exit.policy: unknown policy {cfg.policy!r}; choose one of "
+                          f"{', '.join(POLICIES)}") from None

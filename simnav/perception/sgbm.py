@@ -1,0 +1,65 @@
+"""The `sgbm` backend: OpenCV semi-global block matching -> depth -> point cloud -> voxels.
+
+This is the paper's "standard pipeline" baseline. Its cost does not depend on the octree level: the disparity
+map is always computed in full; only the voxelisation is cut at `max_level`.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from simnav.config import SgbmConfig
+from simnav.perception.base import StageTimer, active_voxels, check_level, truncate
+from simnav.types import CameraModel, ComputeRecord, StereoFrame
+from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec, depth_to_occupancy
+
+_MODES = {"sgbm": cv2.STEREO_SGBM_MODE_SGBM, "sgbm3way": cv2.STEREO_SGBM_MODE_SGBM_3WAY,
+          "hh": cv2.STEREO_SGBM_MODE_HH, "hh4": cv2.STEREO_SGBM_MODE_HH4}
+
+
+def make_matcher(cfg: SgbmConfig) -> cv2.StereoSGBM:
+    """An OpenCV StereoSGBM matcher for single-channel 8-bit images."""
+    area = cfg.block_size * cfg.block_size
+    return cv2.StereoSGBM_create(
+        minDisparity=0, numDisparities=cfg.num_disparities, blockSize=cfg.block_size,
+        P1=cfg.p1_factor * area, P2=cfg.p2_factor * area, disp12MaxDiff=cfg.disp12_max_diff,
+        preFilterCap=cfg.pre_filter_cap, uniquenessRatio=cfg.uniqueness_ratio,
+        speckleWindowSize=cfg.speckle_window_size, speckleRange=cfg.speckle_range, mode=_MODES[cfg.mode])
+
+
+def disparity_to_depth(disparity_px: np.ndarray, camera: CameraModel, max_depth_m: float) -> np.ndarray:
+    """Z-depth (m) from disparity (px); pixels without a valid match (<= 0) or too far become NaN."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = (camera.fx_px * camera.baseline_m) / disparity_px
+    depth[(disparity_px <= 0) | ~np.isfinite(depth) | (depth > max_depth_m)] = np.nan
+    return depth.astype(np.float32)
+
+
+class SgbmPerceiver:
+    """Classical stereo: SGBM disparity on the grey pair, triangulated and voxelised."""
+
+    name = "sgbm"
+
+    def __init__(self, grid: VoxelGridSpec, cfg: SgbmConfig) -> None:
+        self.grid = grid
+        self.cfg = cfg
+        self._matcher = make_matcher(cfg)
+
+    def disparity(self, frame: StereoFrame) -> np.ndarray:
+        """(H, W) float32 disparity of the left image (px); invalid pixels are negative."""
+        left = cv2.cvtColor(frame.left_rgb, cv2.COLOR_RGB2GRAY)
+        right = cv2.cvtColor(frame.right_rgb, cv2.COLOR_RGB2GRAY)
+        # OpenCV returns fixed-point disparities with 4 fractional bits.
+        return self._matcher.compute(left, right).astype(np.float32) / 16.0
+
+    def infer(self, frame: StereoFrame, max_level: int = NUM_LEVELS) -> tuple[OccupancyPyramid, ComputeRecord]:
+        """Occupancy of levels 1..max_level from SGBM depth."""
+        check_level(max_level)
+        timer = StageTimer()
+        with timer.stage("disparity"):
+            disparity = self.disparity(frame)
+        with timer.stage("voxelize"):
+            depth = disparity_to_depth(disparity, frame.camera, self.cfg.max_depth_m)
+            pyramid = truncate(depth_to_occupancy(depth, frame.camera.K, self.grid), max_level)
+        return pyramid, ComputeRecord(timer.stage_ms, 0, active_voxels(pyramid), max_level)

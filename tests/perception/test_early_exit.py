@@ -1,0 +1,64 @@
+import numpy as np
+
+from simnav.config import EarlyExitConfig
+from simnav.perception.early_exit import make_policy
+from simnav.voxels import OccupancyPyramid, VoxelGridSpec
+
+SPEC = VoxelGridSpec(n_voxels=64, voxel_size_m=0.1, x_min_m=-3.2, y_min_m=-6.3, z_min_m=0.0)
+
+
+def pyramid_with_obstacle_at(z_m: float | None) -> OccupancyPyramid:
+    grid = np.zeros((64, 64, 64), dtype=bool)
+    if z_m is not None:
+        grid[32, 60, int(z_m / 0.1)] = True
+    return OccupancyPyramid.from_finest(grid, SPEC)
+
+
+def test_paper_policy_steps_coarser_when_clear_and_finer_when_not():
+    policy = make_policy(EarlyExitConfig(policy="paper"))
+    level = policy.reset()
+    assert level == 4
+    clear, near, far = pyramid_with_obstacle_at(None), pyramid_with_obstacle_at(1.0), pyramid_with_obstacle_at(5.0)
+    levels = []
+    for _ in range(5):
+        level = policy.next_level(clear, level)
+        levels.append(level)
+    assert levels == [3, 2, 1, 1, 1]  # bounded by min_level
+    # an obstacle beyond the near half (3.2 m) does not count
+    assert policy.next_level(far, 1) == 1
+    levels = []
+    for _ in range(4):
+        level = policy.next_level(near, level)
+        levels.append(level)
+    assert levels == [2, 3, 4, 4]
+
+
+def test_paper_policy_respects_bounds_and_region():
+    cfg = EarlyExitConfig(policy="paper", min_level=2, max_level=3, region_z_max_m=6.0, start_level=4)
+    policy = make_policy(cfg)
+    assert policy.reset() == 3
+    assert policy.next_level(pyramid_with_obstacle_at(5.0), 3) == 3
+    assert policy.next_level(pyramid_with_obstacle_at(None), 2) == 2
+
+
+def test_always_full_and_fixed():
+    assert make_policy(EarlyExitConfig(policy="always-full")).next_level(pyramid_with_obstacle_at(None), 1) == 4
+    fixed = make_policy(EarlyExitConfig(policy="fixed", fixed_level=2))
+    assert fixed.reset() == 2
+    assert fixed.next_level(pyramid_with_obstacle_at(1.0), 2) == 2
+
+
+def test_hysteresis_jumps_to_finest_and_coarsens_slowly():
+    policy = make_policy(EarlyExitConfig(policy="hysteresis", clear_ticks_to_coarsen=3, lookahead_s=1.0,
+                                         min_lookahead_m=1.0))
+    level = policy.reset()
+    clear = pyramid_with_obstacle_at(None)
+    levels = []
+    for _ in range(7):
+        level = policy.next_level(clear, level)
+        levels.append(level)
+    assert levels == [4, 4, 3, 3, 3, 2, 2]
+    # obstacle at 2.5 m: outside the standstill lookahead (1 m), inside it at 2 m/s (3 m)
+    obstacle = pyramid_with_obstacle_at(2.5)
+    assert policy.next_level(obstacle, 2, speed_mps=0.0) == 2
+    assert policy.next_level(obstacle, 2, speed_mps=2.0) == 4
