@@ -108,6 +108,9 @@ class RobotConfig:
     max_acc_mps2: float = spec(10.0, gt=0.0, le=20.0, doc="linear acceleration limit (m/s^2)")
     max_alpha_radps2: float = spec(20.0, gt=0.0, le=80.0, doc="angular acceleration limit (rad/s^2)")
     wheel_friction: float = spec(1.0, gt=0.0, le=10.0, doc="lateral/longitudinal friction coefficient")
+    wheel_axial_friction_ratio: float = spec(0.2, gt=0.0, le=1.0,
+                                             doc="wheel friction along the axle / along the rolling direction; "
+                                                 "<1 lets four fixed wheels skid-turn evenly at every heading")
     motor_force_n: float = spec(40.0, gt=0.0, doc="max wheel motor torque (N m)")
     skid_factor: float = spec(1.0, ge=1.0, le=3.0,
                               doc="effective track / geometric track; >1 when wheel slip resists turning")

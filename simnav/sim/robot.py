@@ -1,0 +1,356 @@
+"""The Jackal-like skid-steer robot: a URDF we write from the Jackal's dimensions, and its (v, w) drive.
+
+Frames:
+- robot frame: origin on the ground under the centre of the chassis, x forward, y left, z up;
+- URDF base link (`base_link`): the bottom centre of the chassis box, `JACKAL.base_height_m` above the robot frame
+  origin (the Jackal's own `base_link` convention: wheel axles 0.0345 m above it);
+- pybullet reports and resets the base by its *inertial* frame (the chassis centre of mass), not by the URDF link
+  frame, so every pose conversion here goes through `base_T_com`, read back from the loaded body.
+
+The URDF is generated from `JackalGeometry` (run `python -m simnav.sim.robot` to rewrite
+`simnav/sim/assets/jackal.urdf`); `jackal_urdf()` is the single source of the numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet as p
+
+from simnav.config import RobotConfig
+from simnav.errors import SimnavError
+from simnav.types import Odometry, Pose2D, Twist
+
+log = logging.getLogger(__name__)
+
+JACKAL_URDF: Path = Path(__file__).resolve().parent / "assets" / "jackal.urdf"
+
+# Wheel joint names in the order left-front, left-rear, right-front, right-rear.
+WHEEL_JOINTS: tuple[str, ...] = ("front_left_wheel", "rear_left_wheel", "front_right_wheel", "rear_right_wheel")
+
+
+@dataclass(frozen=True)
+class JackalGeometry:
+    """Dimensions and masses of the Jackal (jackal_description, navigation-facts.md section 2.1).
+
+    Lengths in metres, masses in kg, inertias in kg m^2 about the link's centre of mass.
+    """
+
+    chassis_size_m: tuple[float, float, float] = (0.420, 0.310, 0.184)
+    chassis_mass_kg: float = 16.523
+    chassis_com_m: tuple[float, float, float] = (0.012, 0.002, 0.067)
+    chassis_inertia: tuple[float, float, float] = (0.3136, 0.3922, 0.4485)
+    wheel_radius_m: float = 0.098
+    wheel_width_m: float = 0.040
+    wheel_mass_kg: float = 0.477
+    wheelbase_m: float = 0.262
+    track_m: float = 0.376
+    wheel_vertical_offset_m: float = 0.0345
+    # Fenders and bumpers are visual only; they give the 0.511 x 0.430 m outer size of the real robot.
+    fender_half_length_m: float = 0.2555
+    fender_half_width_m: float = 0.215
+
+    @property
+    def base_height_m(self) -> float:
+        """Height of the URDF base link (chassis bottom) above the ground when the wheels touch it (m)."""
+        return self.wheel_radius_m - self.wheel_vertical_offset_m
+
+    @property
+    def total_mass_kg(self) -> float:
+        """Chassis plus four wheels (kg)."""
+        return self.chassis_mass_kg + 4 * self.wheel_mass_kg
+
+    @property
+    def wheel_inertia(self) -> tuple[float, float, float]:
+        """(ixx, iyy, izz) of a solid cylinder wheel whose axis is the link's y axis (kg m^2)."""
+        r, h, m = self.wheel_radius_m, self.wheel_width_m, self.wheel_mass_kg
+        radial = m * (3 * r * r + h * h) / 12.0
+        return (radial, 0.5 * m * r * r, radial)
+
+    def wheel_positions(self) -> dict[str, tuple[float, float, float]]:
+        """Wheel joint origins in the base link frame (m), keyed by joint name."""
+        x, y, z = self.wheelbase_m / 2, self.track_m / 2, self.wheel_vertical_offset_m
+        return {"front_left_wheel": (x, y, z), "rear_left_wheel": (-x, y, z),
+                "front_right_wheel": (x, -y, z), "rear_right_wheel": (-x, -y, z)}
+
+
+JACKAL = JackalGeometry()
+
+_COLOURS: tuple[tuple[str, tuple[float, float, float, float]], ...] = (
+    ("body", (0.12, 0.12, 0.13, 1.0)),
+    ("yellow", (0.96, 0.74, 0.05, 1.0)),
+    ("tyre", (0.05, 0.05, 0.05, 1.0)),
+    ("hub", (0.55, 0.55, 0.58, 1.0)),
+    ("bumper", (0.22, 0.22, 0.24, 1.0)),
+)
+
+
+def _v(values: tuple[float, ...] | list[float]) -> str:
+    return " ".join(f"{x:.6g}" for x in values)
+
+
+def _box_visual(name: str, xyz: tuple[float, float, float], size: tuple[float, float, float], colour: str) -> str:
+    return (f'    <visual name="{name}">\n      <origin xyz="{_v(xyz)}" rpy="0 0 0"/>\n'
+            f'      <geometry><box size="{_v(size)}"/></geometry>\n'
+            f'      <material name="{colour}"/>\n    </visual>\n')
+
+
+def jackal_urdf(geom: JackalGeometry = JACKAL) -> str:
+    """The URDF text of the Jackal-like robot built from `geom`.
+
+    The base link is the bottom centre of the chassis box; wheels are continuous joints about +y, so a positive
+    joint velocity drives the robot forward.
+    """
+    lx, ly, lz = geom.chassis_size_m
+    cx, cy, cz = geom.chassis_com_m
+    ixx, iyy, izz = geom.chassis_inertia
+    fx, fy = geom.fender_half_length_m, geom.fender_half_width_m
+    wheel_top = geom.wheel_vertical_offset_m + geom.wheel_radius_m
+    side_w = fy - ly / 2                     # fender strip width outside the chassis
+    fender_t = 0.02
+    fender_z = wheel_top + 0.008 + fender_t / 2
+    bumper_l = fx - lx / 2
+
+    parts = ['<?xml version="1.0"?>',
+             "<!-- Generated by simnav.sim.robot.jackal_urdf(); edit JackalGeometry, not this file. -->",
+             '<robot name="jackal">']
+    parts += [f'  <material name="{k}"><color rgba="{_v(c)}"/></material>' for k, c in _COLOURS]
+    visuals = (
+        _box_visual("chassis", (0, 0, lz / 2), (lx, ly, lz), "body")
+        + _box_visual("top_plate", (0, 0, lz + 0.005), (lx - 0.03, ly - 0.03, 0.01), "yellow")
+        + _box_visual("fender_left", (0, ly / 2 + side_w / 2, fender_z), (2 * fx, side_w, fender_t), "yellow")
+        + _box_visual("fender_right", (0, -ly / 2 - side_w / 2, fender_z), (2 * fx, side_w, fender_t), "yellow")
+        + _box_visual("bumper_front", (lx / 2 + bumper_l / 2, 0, 0.06), (bumper_l, ly, 0.06), "bumper")
+        + _box_visual("bumper_rear", (-lx / 2 - bumper_l / 2, 0, 0.06), (bumper_l, ly, 0.06), "bumper")
+    )
+    parts.append(
+        '  <link name="base_link">\n'
+        f'    <inertial>\n      <origin xyz="{_v((cx, cy, cz))}" rpy="0 0 0"/>\n'
+        f'      <mass value="{geom.chassis_mass_kg:.6g}"/>\n'
+        f'      <inertia ixx="{ixx:.6g}" ixy="0" ixz="0" iyy="{iyy:.6g}" iyz="0" izz="{izz:.6g}"/>\n'
+        '    </inertial>\n'
+        + visuals +
+        f'    <collision name="chassis">\n      <origin xyz="0 0 {lz / 2:.6g}" rpy="0 0 0"/>\n'
+        f'      <geometry><box size="{_v((lx, ly, lz))}"/></geometry>\n    </collision>\n'
+        '  </link>')
+    wixx, wiyy, wizz = geom.wheel_inertia
+    r, w = geom.wheel_radius_m, geom.wheel_width_m
+    # URDF cylinders lie along their local z; roll by pi/2 so the axle is the link's y axis.
+    cyl = f'<origin xyz="0 0 0" rpy="{math.pi / 2:.9f} 0 0"/>'
+    for name, xyz in geom.wheel_positions().items():
+        link = name + "_link"
+        parts.append(
+            f'  <link name="{link}">\n'
+            f'    <inertial>\n      <origin xyz="0 0 0" rpy="0 0 0"/>\n'
+            f'      <mass value="{geom.wheel_mass_kg:.6g}"/>\n'
+            f'      <inertia ixx="{wixx:.6g}" ixy="0" ixz="0" iyy="{wiyy:.6g}" iyz="0" izz="{wizz:.6g}"/>\n'
+            '    </inertial>\n'
+            f'    <visual name="tyre">\n      {cyl}\n'
+            f'      <geometry><cylinder radius="{r:.6g}" length="{w:.6g}"/></geometry>\n'
+            '      <material name="tyre"/>\n    </visual>\n'
+            f'    <visual name="hub">\n      {cyl}\n'
+            f'      <geometry><cylinder radius="{0.45 * r:.6g}" length="{w + 0.002:.6g}"/></geometry>\n'
+            '      <material name="hub"/>\n    </visual>\n'
+            f'    <collision name="tyre">\n      {cyl}\n'
+            f'      <geometry><cylinder radius="{r:.6g}" length="{w:.6g}"/></geometry>\n    </collision>\n'
+            '  </link>\n'
+            f'  <joint name="{name}" type="continuous">\n'
+            f'    <parent link="base_link"/>\n    <child link="{link}"/>\n'
+            f'    <origin xyz="{_v(xyz)}" rpy="0 0 0"/>\n    <axis xyz="0 1 0"/>\n'
+            '  </joint>')
+    parts.append("</robot>\n")
+    return "\n".join(parts)
+
+
+def write_jackal_urdf(path: Path = JACKAL_URDF, geom: JackalGeometry = JACKAL) -> Path:
+    """Write the generated URDF to `path` (the shipped asset by default) and return the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(jackal_urdf(geom))
+    return path
+
+
+def _pose_matrix(pos: tuple[float, float, float] | np.ndarray, quat: tuple[float, ...]) -> np.ndarray:
+    """A (4, 4) pose from a position and an (x, y, z, w) quaternion."""
+    T = np.eye(4)
+    T[:3, :3] = np.asarray(p.getMatrixFromQuaternion(quat)).reshape(3, 3)
+    T[:3, 3] = pos
+    return T
+
+
+def _quat_from_matrix(R: np.ndarray) -> tuple[float, float, float, float]:
+    """The (x, y, z, w) quaternion of a rotation matrix (3, 3)."""
+    # Shepperd's method on the largest diagonal term keeps it stable near 180 degrees.
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr > 0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = ((R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s)
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        q = (0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s, (R[2, 1] - R[1, 2]) / s)
+    elif R[1, 1] > R[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+        q = ((R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s, (R[0, 2] - R[2, 0]) / s)
+    else:
+        s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+        q = ((R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s, (R[1, 0] - R[0, 1]) / s)
+    return (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+
+
+class JackalRobot:
+    """The simulated Jackal in one pybullet client, driven by (v, w) commands with acceleration limits.
+
+    Call `set_command` whenever a new command arrives, `apply_control` once per physics step before
+    `p.stepSimulation`, and read the state with `odometry` / `world_T_robot`.
+
+    Attributes:
+        body_id: pybullet body id of the robot.
+        wheel_joint_ids: joint indices in `WHEEL_JOINTS` order (left-front, left-rear, right-front, right-rear).
+        dt_s: physics timestep (s).
+    """
+
+    def __init__(self, client: int, cfg: RobotConfig, physics_rate_hz: int, pose: Pose2D) -> None:
+        """Load the URDF into `client` at `pose` with the wheels on the ground (z = 0).
+
+        Args:
+            client: pybullet client id.
+            cfg: limits and drive parameters.
+            physics_rate_hz: physics steps per second (the rate `apply_control` is called at).
+            pose: initial planar pose of the robot frame in the world.
+
+        Raises:
+            SimnavError: if the URDF asset is missing or cannot be loaded.
+        """
+        if physics_rate_hz <= 0:
+            raise SimnavError(f"physics_rate_hz must be positive, got {physics_rate_hz}")
+        if not JACKAL_URDF.is_file():
+            raise SimnavError(f"robot URDF {JACKAL_URDF} is missing; run `python -m simnav.sim.robot` to write it")
+        self._client = client
+        self.cfg = cfg
+        self.geometry = JACKAL
+        self.dt_s = 1.0 / physics_rate_hz
+        try:
+            self.body_id: int = p.loadURDF(str(JACKAL_URDF), basePosition=(0.0, 0.0, JACKAL.base_height_m),
+                                           flags=p.URDF_USE_INERTIA_FROM_FILE | p.URDF_USE_IMPLICIT_CYLINDER,
+                                           physicsClientId=client)
+        except p.error as exc:
+            raise SimnavError(f"could not load robot URDF {JACKAL_URDF}: {exc}") from None
+        names = {p.getJointInfo(self.body_id, j, physicsClientId=client)[1].decode(): j
+                 for j in range(p.getNumJoints(self.body_id, physicsClientId=client))}
+        self.wheel_joint_ids: tuple[int, ...] = tuple(names[n] for n in WHEEL_JOINTS)
+        info = p.getDynamicsInfo(self.body_id, -1, physicsClientId=client)
+        # pybullet places the base by its inertial frame: keep base_T_com to convert to and from the link frame.
+        self._base_T_com = _pose_matrix(info[3], info[4])
+        self._com_T_base = np.linalg.inv(self._base_T_com)
+        self._robot_T_base = np.eye(4)
+        self._robot_T_base[2, 3] = JACKAL.base_height_m
+        self._base_T_robot = np.linalg.inv(self._robot_T_base)
+        for j in self.wheel_joint_ids:
+            # Four fixed wheels must scrub sideways to turn in place. With full friction along the axle the
+            # multibody solver's world-aligned friction directions make the yaw rate stall near multiples of
+            # 90 degrees; a lower axial friction (wheel link y is the axle) gives an even, heading-independent
+            # skid turn that tracks the commanded w within a few per cent.
+            p.changeDynamics(self.body_id, j, lateralFriction=cfg.wheel_friction, rollingFriction=0.0,
+                             spinningFriction=0.0, anisotropicFriction=(1.0, cfg.wheel_axial_friction_ratio, 1.0),
+                             physicsClientId=client)
+        self._target = Twist()
+        self._setpoint = Twist()
+        self.reset(pose)
+
+    # ------------------------------------------------------------------------------------------------------
+    @property
+    def command(self) -> Twist:
+        """The last commanded (clipped) target twist."""
+        return self._target
+
+    @property
+    def setpoint(self) -> Twist:
+        """The acceleration-limited setpoint the wheels are driven at now."""
+        return self._setpoint
+
+    def reset(self, pose: Pose2D) -> None:
+        """Teleport the robot to `pose` on the ground, at rest, with a zero command."""
+        world_T_base = pose.matrix() @ self._robot_T_base
+        world_T_com = world_T_base @ self._base_T_com
+        p.resetBasePositionAndOrientation(self.body_id, world_T_com[:3, 3], _quat_from_matrix(world_T_com[:3, :3]),
+                                          physicsClientId=self._client)
+        p.resetBaseVelocity(self.body_id, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), physicsClientId=self._client)
+        for j in self.wheel_joint_ids:
+            p.resetJointState(self.body_id, j, 0.0, 0.0, physicsClientId=self._client)
+        self._target = Twist()
+        self._setpoint = Twist()
+        self._drive_wheels(0.0, 0.0)
+
+    def set_command(self, twist: Twist) -> None:
+        """Set the target (v, w), clipped to the configured velocity limits (reverse allowed)."""
+        v = float(np.clip(twist.v_mps, -self.cfg.max_v_mps, self.cfg.max_v_mps))
+        w = float(np.clip(twist.w_radps, -self.cfg.max_w_radps, self.cfg.max_w_radps))
+        self._target = Twist(v, w)
+
+    def apply_control(self) -> None:
+        """Advance the setpoint one physics step toward the target and drive the wheel motors.
+
+        The setpoint moves by at most max_acc * dt (linear) and max_alpha * dt (angular); the skid-steer
+        conversion gives wheel angular speeds (v -+ w * skid_factor * track / 2) / r for the left/right side.
+        """
+        dv_max = self.cfg.max_acc_mps2 * self.dt_s
+        dw_max = self.cfg.max_alpha_radps2 * self.dt_s
+        sp, tg = self._setpoint, self._target
+        v = sp.v_mps + float(np.clip(tg.v_mps - sp.v_mps, -dv_max, dv_max))
+        w = sp.w_radps + float(np.clip(tg.w_radps - sp.w_radps, -dw_max, dw_max))
+        self._setpoint = Twist(v, w)
+        self._drive_wheels(v, w)
+
+    def _drive_wheels(self, v_mps: float, w_radps: float) -> None:
+        half = w_radps * self.cfg.skid_factor * JACKAL.track_m / 2
+        left = (v_mps - half) / JACKAL.wheel_radius_m
+        right = (v_mps + half) / JACKAL.wheel_radius_m
+        p.setJointMotorControlArray(self.body_id, self.wheel_joint_ids, p.VELOCITY_CONTROL,
+                                    targetVelocities=(left, left, right, right),
+                                    forces=(self.cfg.motor_force_n,) * 4, physicsClientId=self._client)
+
+    # ------------------------------------------------------------------------------------------------------
+    def world_T_robot(self) -> np.ndarray:
+        """(4, 4) pose of the robot frame (on the ground under the chassis centre) in the world.
+
+        This is the full rigid-body pose: when the chassis pitches or rolls, so does the robot frame (and the
+        camera mounted on it).
+        """
+        pos, quat = p.getBasePositionAndOrientation(self.body_id, physicsClientId=self._client)
+        return _pose_matrix(pos, quat) @ self._com_T_base @ self._base_T_robot
+
+    def odometry(self, time_s: float) -> Odometry:
+        """Planar pose and measured twist (robot frame) from the simulator state.
+
+        Args:
+            time_s: the simulated time to stamp the reading with (s).
+        """
+        T = self.world_T_robot()
+        yaw = math.atan2(T[1, 0], T[0, 0])
+        lin, ang = p.getBaseVelocity(self.body_id, physicsClientId=self._client)
+        pos, _ = p.getBasePositionAndOrientation(self.body_id, physicsClientId=self._client)
+        omega = np.asarray(ang)
+        # getBaseVelocity is the centre-of-mass velocity; move it to the robot frame origin.
+        v_origin = np.asarray(lin) + np.cross(omega, T[:3, 3] - np.asarray(pos))
+        v_robot = T[:3, :3].T @ v_origin
+        w_robot = T[:3, :3].T @ omega
+        return Odometry(Pose2D(float(T[0, 3]), float(T[1, 3]), yaw), Twist(float(v_robot[0]), float(w_robot[2])),
+                        float(time_s))
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Rewrite the shipped URDF from `JackalGeometry` (or write it elsewhere with --out)."""
+    parser = argparse.ArgumentParser(description=main.__doc__)
+    parser.add_argument("--out", type=Path, default=JACKAL_URDF)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO)
+    log.info("wrote %s", write_jackal_urdf(args.out))
+
+
+if __name__ == "__main__":
+    main()
