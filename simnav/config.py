@@ -223,6 +223,34 @@ class EarlyExitConfig:
 
 
 @dataclass(frozen=True)
+class TrialConfig:
+    """One closed-loop trial: rates, latency model, ending rules and what is logged."""
+
+    control_rate_hz: float = spec(10.0, gt=0.0, le=240.0, doc="perception + planning ticks per simulated second")
+    latency: str = spec("measured", choices=("none", "measured", "fixed", "scaled"),
+                        doc="delay from image to wheels: none, the measured compute time, a fixed time, "
+                            "or the measured time x latency_scale (a slower onboard computer)")
+    latency_fixed_s: float = spec(0.1, ge=0.0, le=10.0)
+    latency_scale: float = spec(1.0, gt=0.0, le=100.0)
+    end_on_collision: bool = spec(False, doc="end the trial at the first collision (BARN); else count and go on")
+    timeout_s: float | None = spec(None, gt=0.0, doc="simulated-time limit (s); None = the world's")
+    goal_tolerance_m: float | None = spec(None, gt=0.0, doc="success radius (m); None = the world's")
+    stuck_time_s: float = spec(15.0, gt=0.0, doc="no progress for this long (s) ends the trial as stuck")
+    stuck_progress_m: float = spec(0.25, gt=0.0, doc="progress towards the goal that resets the stuck timer (m)")
+    motion_start_m: float = spec(0.1, ge=0.0, doc="BARN timer starts once the robot has moved this far (m)")
+    agent: str = spec("stereo_dwa", doc="agent name under agents/ or module:Class")
+    progress: bool = spec(True, doc="show a progress bar on long trials")
+
+    def physics_steps_per_tick(self, physics_rate_hz: int) -> int:
+        """Physics steps per control tick; the rates must divide exactly."""
+        ratio = physics_rate_hz / self.control_rate_hz
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ConfigError(f"physics.rate_hz ({physics_rate_hz}) must be an integer multiple of "
+                              f"trial.control_rate_hz ({self.control_rate_hz:g}); e.g. 240 and 10")
+        return int(round(ratio))
+
+
+@dataclass(frozen=True)
 class SimnavConfig:
     """Everything one run needs. Later components add their sections here."""
 
@@ -236,6 +264,7 @@ class SimnavConfig:
     world: WorldConfig = field(default_factory=WorldConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     early_exit: EarlyExitConfig = field(default_factory=EarlyExitConfig)
+    trial: TrialConfig = field(default_factory=TrialConfig)
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -1,0 +1,1 @@
+"""Closed-loop trials: the runner, its step log, metrics and plots."""
