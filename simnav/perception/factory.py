@@ -1,0 +1,27 @@
+"""Build the perception backend a config names."""
+
+from __future__ import annotations
+
+from simnav.config import SimnavConfig
+from simnav.perception.base import Perceiver
+from simnav.perception.oracle import OraclePerceiver
+from simnav.perception.sgbm import SgbmPerceiver
+
+BACKENDS = ("oracle", "sgbm", "stereovoxelnet")
+
+
+def make_perceiver(cfg: SimnavConfig) -> Perceiver:
+    """The backend `cfg.perception.backend` on the ROI `cfg.occupancy`.
+
+    Raises:
+        ConfigError: unknown backend, or a checkpoint that does not fit the camera or ROI.
+    """
+    grid = cfg.occupancy.grid()
+    backend = cfg.perception.backend
+    if backend == "oracle":
+        return OraclePerceiver(grid)
+    if backend == "sgbm":
+        return SgbmPerceiver(grid, cfg.perception.sgbm)
+    from simnav.perception.stereovoxelnet.perceiver import StereoVoxelNetPerceiver
+
+    return StereoVoxelNetPerceiver.from_config(cfg)

@@ -1,0 +1,77 @@
+"""The agent interface the trial runner drives, and loading agents by name.
+
+An agent turns what the robot has (a stereo frame, odometry, the goal) into a velocity command. Agents live in
+the top-level `agents/` package (one module each, exposing `build_agent(cfg) -> Agent`); users add their own
+there or pass `package.module:callable`.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from simnav.config import SimnavConfig
+from simnav.errors import ConfigError
+from simnav.types import ComputeRecord, Odometry, Pose2D, StereoFrame, Twist
+
+
+@dataclass
+class AgentStep:
+    """An agent's answer for one control tick and what it cost.
+
+    Attributes:
+        twist: the velocity command (robot frame).
+        perception: the perception backend's compute record (level, MACs, stage ms, active voxels).
+        mapping_ms: wall time of the costmap update (ms).
+        planner_ms: wall time of global + local planning (ms).
+        recovery: whether a recovery behaviour produced the command.
+        costmap_rgb: optional (H, W, 3) uint8 picture of the agent's map, for videos.
+        info: free-form diagnostics.
+    """
+
+    twist: Twist
+    perception: ComputeRecord
+    mapping_ms: float = 0.0
+    planner_ms: float = 0.0
+    recovery: bool = False
+    costmap_rgb: np.ndarray | None = None
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+class Agent(Protocol):
+    """A navigation agent: perception + early exit + mapping + planning."""
+
+    name: str
+
+    def reset(self, start: Pose2D, goal_xy: tuple[float, float]) -> None:
+        """Prepare for a new trial from `start` to `goal_xy` (world frame)."""
+        ...
+
+    def act(self, frame: StereoFrame, odometry: Odometry) -> AgentStep:
+        """The command for this tick, from the latest frame and odometry."""
+        ...
+
+
+def load_agent(name: str, cfg: SimnavConfig) -> Agent:
+    """Build the agent `name`: a module under `agents/` or `module.path:callable`, called with the config.
+
+    Raises:
+        ConfigError: the agent cannot be found or built.
+    """
+    module_name, _, attr = name.partition(":")
+    if not attr:
+        module_name, attr = f"agents.{name}", "build_agent"
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name and module_name.startswith(exc.name):
+            raise ConfigError(f"trial.agent: unknown agent {name!r}; put a module in agents/ exposing "
+                              f"build_agent(cfg), or pass package.module:callable") from None
+        raise
+    factory = getattr(module, attr, None)
+    if not callable(factory):
+        raise ConfigError(f"trial.agent: {module_name} has no callable {attr!r}")
+    return factory(cfg)
