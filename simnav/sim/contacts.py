@@ -1,7 +1,9 @@
 """Collision detection: contact points between the robot and anything but the ground.
 
 A collision event is the *start* of contact with a body: a robot that scrapes along a wall for a second makes one
-event, not 240. Contact is judged per body, from the contact manifold pybullet keeps after each physics step.
+event, not 240. Contact is judged per body, from the contact manifold pybullet keeps after each physics step. A robot
+that keeps driving into an obstacle bounces: contact breaks for a few steps and forms again. Such a break shorter
+than `release_s` continues the same contact instead of starting a new event.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ class CollisionMonitor:
     """
 
     def __init__(self, client: int, robot_id: int, ignore_ids: Iterable[int], body_names: Mapping[int, str],
-                 contact_distance_m: float = 1e-3) -> None:
+                 contact_distance_m: float = 1e-3, release_s: float = 0.5) -> None:
         """Watch `robot_id` in `client`.
 
         Args:
@@ -39,12 +41,16 @@ class CollisionMonitor:
             body_names: name of each body for the events; unnamed bodies are called "body<id>".
             contact_distance_m: manifold points farther apart than this (m) do not count as touching; pybullet
                 keeps points a little beyond zero distance, which would otherwise report near misses.
+            release_s: a body must be out of contact for longer than this (s) before touching it again counts as
+                a new collision; 0 makes every re-contact an event.
         """
         self._client = client
         self._robot_id = robot_id
         self._ignore = frozenset(int(i) for i in ignore_ids)
         self._names = dict(body_names)
         self._contact_distance_m = contact_distance_m
+        self._release_s = release_s
+        self._last_seen_s: dict[int, float] = {}
         self.contact_bodies: frozenset[int] = frozenset()
 
     @property
@@ -69,7 +75,11 @@ class CollisionMonitor:
             The new collision events, sorted by body id (empty when nothing new touched the robot).
         """
         now = self.current_contacts()
-        started = sorted(now - self.contact_bodies)
+        started = sorted(b for b in now
+                         if b not in self.contact_bodies
+                         and (b not in self._last_seen_s or time_s - self._last_seen_s[b] > self._release_s))
+        for b in now:
+            self._last_seen_s[b] = float(time_s)
         self.contact_bodies = now
         events = [CollisionEvent(float(time_s), b, self._names.get(b, f"body{b}")) for b in started]
         for e in events:
@@ -79,6 +89,7 @@ class CollisionMonitor:
     def reset(self) -> None:
         """Forget the current contacts (after teleporting the robot), so the next contact is a new event."""
         self.contact_bodies = frozenset()
+        self._last_seen_s.clear()
 
 
 def bodies_touching(client: int, robot_id: int, ignore_ids: Iterable[int], margin_m: float = 0.0) -> list[int]:
