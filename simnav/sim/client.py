@@ -47,6 +47,7 @@ def connect(renderer: str = "tiny", gravity_mps2: float = 9.81, physics_rate_hz:
 
     Args:
         renderer: "tiny" (CPU TinyRenderer, the default) or "egl" (loads the EGL plugin for hardware OpenGL).
+            With the plugin loaded every getCameraImage in this client uses it, whatever renderer flag it gets.
         gravity_mps2: gravity magnitude along -z (m/s^2).
         physics_rate_hz: physics steps per simulated second; the timestep is 1 / rate.
         solver_iterations: constraint solver iterations per step.

@@ -151,7 +151,9 @@ class StereoRig:
             camera: intrinsics, baseline and clip planes.
             mount: where the pair sits on the robot.
             sensor: photometric sensor model applied to both images; None renders ideal images.
-            renderer: "tiny" (TinyRenderer) or "egl" (hardware OpenGL through the EGL plugin).
+            renderer: "tiny" (TinyRenderer) or "egl" (hardware OpenGL through the EGL plugin). It must match the
+                client's: once `connect(renderer="egl")` has loaded the plugin, pybullet renders with it whatever
+                flag is passed, and the two rasterisers sample pixels half a pixel apart.
             lighting: light direction and shading; None uses `Lighting()`.
 
         Raises:
