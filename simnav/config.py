@@ -251,6 +251,109 @@ class TrialConfig:
 
 
 @dataclass(frozen=True)
+class CostmapConfig:
+    """2D costmaps built from camera-frame occupancy (defaults like the Jackal's move_base, see navigation-facts 2.3).
+
+    Cost values follow costmap_2d: 0 free, 1..252 inflated, 253 inscribed, 254 lethal, 255 unknown. Each cell
+    keeps a log-odds occupancy: a hit adds `hit_log_odds`, a miss (free space seen in the field of view) adds
+    `miss_log_odds`; the cell is an obstacle at or above `occupied_log_odds`. With the defaults one frame marks
+    an obstacle in unknown space, a well-established obstacle needs seven clear frames to go, and space that was
+    seen free many times needs two hits.
+    """
+
+    resolution_m: float = spec(0.05, gt=0.0, le=1.0, doc="local (rolling) costmap cell edge (m)")
+    size_m: float = spec(10.0, gt=0.0, le=200.0, doc="local rolling window edge, centred on the robot (m)")
+    global_resolution_m: float = spec(0.1, gt=0.0, le=1.0, doc="global (fixed) costmap cell edge (m)")
+    global_size_m: float = spec(40.0, gt=0.0, le=1000.0, doc="global costmap edge, centred on the start (m)")
+    obstacle_min_height_m: float = spec(0.05, ge=0.0, doc="voxels lower than this are ground (m, world z)")
+    obstacle_max_height_m: float = spec(0.45, gt=0.0, doc="voxels higher than this pass over the robot (m)")
+    occupancy_threshold: float = spec(0.5, gt=0.0, lt=1.0, doc="voxel probability that counts as occupied")
+    obstacle_range_m: float = spec(5.0, gt=0.0, doc="obstacles farther from the camera are not marked (m)")
+    raytrace_range_m: float = spec(5.0, gt=0.0, doc="free space is cleared out to this range (m)")
+    clearing: bool = spec(True, doc="clear cells seen free inside the field of view")
+    bearing_bin_rad: float = spec(0.0087, gt=0.0, le=0.2, doc="angular bin of the polar clearing scan (rad)")
+    hit_log_odds: float = spec(0.85, gt=0.0, le=10.0)
+    miss_log_odds: float = spec(-0.4, ge=-10.0, lt=0.0)
+    occupied_log_odds: float = spec(0.5, gt=0.0, le=10.0, doc="a cell at or above this is an obstacle")
+    min_log_odds: float = spec(-1.0, ge=-20.0, lt=0.0, doc="clamp: how free a cell can get")
+    max_log_odds: float = spec(3.0, gt=0.0, le=20.0, doc="clamp: how sure an obstacle can get")
+    inflation_radius_m: float = spec(0.30, ge=0.0, le=5.0)
+    cost_scaling_factor: float = spec(10.0, gt=0.0, le=100.0, doc="exponential decay of inflated cost (1/m)")
+    footprint_length_m: float = spec(0.51, gt=0.0, le=3.0, doc="robot extent along x (m), Jackal with fenders")
+    footprint_width_m: float = spec(0.43, gt=0.0, le=3.0, doc="robot extent along y (m)")
+    footprint_padding_m: float = spec(0.03, ge=0.0, le=0.5, doc="margin added on every side (m)")
+
+    def __post_init__(self) -> None:
+        if self.obstacle_max_height_m <= self.obstacle_min_height_m:
+            raise ValueError(f"obstacle_max_height_m ({self.obstacle_max_height_m}) must exceed "
+                             f"obstacle_min_height_m ({self.obstacle_min_height_m})")
+        if self.max_log_odds < self.occupied_log_odds:
+            raise ValueError(f"max_log_odds ({self.max_log_odds}) must be at least occupied_log_odds "
+                             f"({self.occupied_log_odds})")
+
+
+@dataclass(frozen=True)
+class GlobalPlannerConfig:
+    """A* over the global costmap, giving DWA its path (the role of move_base's navfn)."""
+
+    cost_factor: float = spec(3.0, ge=0.0, le=100.0,
+                              doc="step cost = length x (1 + cost_factor x cell cost / 252), like navfn")
+    replan_period_s: float = spec(1.0, gt=0.0, le=60.0, doc="replan at least this often (s)")
+    max_deviation_m: float = spec(0.5, gt=0.0, doc="replan when the robot is farther than this from the path (m)")
+    goal_search_radius_m: float = spec(0.5, ge=0.0, doc="a blocked goal moves to the nearest free cell this near (m)")
+    max_expansions: int = spec(400_000, ge=1, doc="A* gives up (no path) after this many cell expansions")
+
+
+@dataclass(frozen=True)
+class DwaConfig:
+    """Dynamic Window Approach local planner (base_local_planner TrajectoryPlannerROS with dwa: true).
+
+    Defaults are the Jackal's move_base parameters (navigation-facts 2.3); limits may go up to the Jackal's
+    hardware limits of 2.0 m/s and 4.0 rad/s. Scores are in metres (meter_scoring) plus `occdist_scale` x the
+    0..254 footprint cost.
+    """
+
+    sim_time_s: float = spec(2.0, gt=0.0, le=10.0, doc="rollout horizon (s)")
+    sim_granularity_m: float = spec(0.025, gt=0.0, le=1.0, doc="largest step between rollout poses (m)")
+    angular_sim_granularity_rad: float = spec(0.1, gt=0.0, le=1.0, doc="largest turn between rollout poses (rad)")
+    max_rollout_steps: int = spec(120, ge=2, le=2000, doc="cap on rollout poses per sample")
+    vx_samples: int = spec(8, ge=1, le=100)
+    vtheta_samples: int = spec(20, ge=1, le=200)
+    max_vel_x: float = spec(0.5, gt=0.0, le=2.0, doc="m/s")
+    min_vel_x: float = spec(0.1, ge=0.0, le=2.0, doc="slowest forward sample besides stopping (m/s)")
+    max_vel_theta: float = spec(1.57, gt=0.0, le=4.0, doc="rad/s")
+    min_in_place_vel_theta: float = spec(0.314, ge=0.0, le=4.0, doc="slowest in-place rotation (rad/s)")
+    acc_lim_x: float = spec(10.0, gt=0.0, le=20.0, doc="m/s^2")
+    acc_lim_theta: float = spec(20.0, gt=0.0, le=80.0, doc="rad/s^2")
+    brake_acc_mps2: float | None = spec(None, gt=0.0, le=20.0, doc="deceleration for admissibility; None = acc_lim_x")
+    escape_vel: float = spec(-0.5, ge=-2.0, lt=0.0, doc="backing-up speed of the recovery (m/s)")
+    pdist_scale: float = spec(0.75, ge=0.0, le=100.0, doc="weight of the end point's distance to the path")
+    gdist_scale: float = spec(1.0, ge=0.0, le=100.0, doc="weight of the end point's distance to go along the path")
+    occdist_scale: float = spec(0.1, ge=0.0, le=100.0, doc="weight of the max footprint cost (0..254)")
+    align_scale: float = spec(0.75, ge=0.0, le=100.0, doc="weight of the heading point's distance to the path")
+    speed_scale: float = spec(0.1, ge=0.0, le=100.0, doc="weight of (max_vel_x - v) (per m/s)")
+    heading_lookahead_m: float = spec(0.325, ge=0.0, le=5.0, doc="heading point ahead of the end pose (m)")
+    xy_goal_tolerance_m: float = spec(0.25, gt=0.0, le=10.0)
+    reject_any_collision: bool = spec(True, doc="reject a rollout that collides anywhere within sim_time "
+                                                "(move_base); false keeps only the braking test (Fox et al.)")
+    unknown_is_obstacle: bool = spec(False, doc="treat unknown cells as lethal in the local planner")
+    stuck_timeout_s: float = spec(3.0, gt=0.0, le=120.0, doc="no progress this long starts the recovery (s)")
+    progress_dist_m: float = spec(0.05, gt=0.0, le=5.0, doc="motion or turn (rad) that counts as progress")
+    recovery_heading_tolerance_rad: float = spec(0.3, gt=0.0, le=3.2, doc="rotate-in-place ends this close")
+    recovery_rotate_max_s: float = spec(5.0, gt=0.0, le=60.0, doc="longest rotate-in-place phase (s)")
+    recovery_backup_dist_m: float = spec(0.2, ge=0.0, le=5.0, doc="how far the recovery backs up (m)")
+
+    def __post_init__(self) -> None:
+        if self.min_vel_x > self.max_vel_x:
+            raise ValueError(f"min_vel_x ({self.min_vel_x}) exceeds max_vel_x ({self.max_vel_x})")
+        if self.min_in_place_vel_theta > self.max_vel_theta:
+            raise ValueError(f"min_in_place_vel_theta ({self.min_in_place_vel_theta}) exceeds max_vel_theta "
+                             f"({self.max_vel_theta})")
+        if -self.escape_vel > self.max_vel_x:
+            raise ValueError(f"|escape_vel| ({-self.escape_vel}) exceeds max_vel_x ({self.max_vel_x})")
+
+
+@dataclass(frozen=True)
 class SimnavConfig:
     """Everything one run needs. Later components add their sections here."""
 
@@ -264,6 +367,9 @@ class SimnavConfig:
     world: WorldConfig = field(default_factory=WorldConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     early_exit: EarlyExitConfig = field(default_factory=EarlyExitConfig)
+    costmap: CostmapConfig = field(default_factory=CostmapConfig)
+    global_planner: GlobalPlannerConfig = field(default_factory=GlobalPlannerConfig)
+    dwa: DwaConfig = field(default_factory=DwaConfig)
     trial: TrialConfig = field(default_factory=TrialConfig)
 
 
