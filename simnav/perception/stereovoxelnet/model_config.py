@@ -1,0 +1,96 @@
+"""The StereoVoxelNet model config: camera, input size, voxel ROI, cost volume and decoder choices.
+
+Presets live in `configs/models/<name>.yaml`, one top-level key per field below, and load through the strict
+loader (`load_model_config("sim")`, or `simnav.config.load_config(StereoVoxelNetConfig, files=[...])`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from simnav.config import load_config, spec
+from simnav.errors import ConfigError
+from simnav.resources import configs_dir
+from simnav.voxels import VoxelGridSpec
+
+#: Spatial down-sampling of the feature extractor (two stride-2 stages).
+FEATURE_STRIDE = 4
+
+
+@dataclass(frozen=True)
+class StereoVoxelNetConfig:
+    """Everything that fixes the network's shapes and its geometric meaning.
+
+    The defaults are the `paper-drivingstereo` preset (the published model). The voxel ROI is given in the left
+    camera's optical frame exactly as `simnav.voxels.VoxelGridSpec` (x right, y down, z forward).
+    """
+
+    input_height_px: int = spec(400, ge=32, le=2048, doc="network input height (px); divisible by 4")
+    input_width_px: int = spec(880, ge=32, le=4096, doc="network input width (px); divisible by 4")
+    fx_px: float = spec(1003.556, gt=0.0, doc="focal length along u of the (resized) input images (px)")
+    baseline_m: float = spec(0.54, gt=0.0, le=2.0, doc="stereo baseline (m)")
+    n_voxels: int = spec(64, choices=(64,), doc="voxels per side at the finest level (the decoder makes 64^3)")
+    voxel_size_m: float = spec(0.5, gt=0.0, le=5.0, doc="finest voxel edge (m)")
+    x_min_m: float = spec(-16.0, doc="ROI left bound (m)")
+    y_min_m: float = spec(-31.0, doc="ROI top bound (m, camera y points down)")
+    z_min_m: float = spec(0.0, ge=0.0, doc="ROI near bound (m)")
+    alpha: int = spec(4, ge=1, le=64, doc="depth step of the voxel cost volume, in voxels (Algorithm 1)")
+    max_disparity_px: float = spec(192.0, gt=0.0, doc="full-resolution disparities above this are not sampled (px)")
+    drop_smallest: bool = spec(False, doc="drop the smallest voxel disparity (the paper's own-robot variant)")
+    cost_volume: str = spec("voxel", choices=("voxel", "full", "even", "eveneven"),
+                            doc="disparity planes: voxel = D_vox + 0; full = 0..47; even = 0,2..46; eveneven = 0,4..44")
+    decoder: str = spec("dense", choices=("straight", "dense", "sparse"),
+                        doc="straight = 64^3 only; dense = all levels unmasked; sparse = masked by the previous level")
+    threshold: float = spec(0.5, gt=0.0, lt=1.0, doc="occupancy probability at which a voxel counts as occupied")
+    latent: int = spec(128, choices=(128,), doc="latent vector size between encoder and decoder")
+    channels_last: bool = spec(True, doc="run the 2D layers in channels_last memory format (3-4x faster on CPU)")
+
+    def __post_init__(self) -> None:
+        for name in ("input_height_px", "input_width_px"):
+            if getattr(self, name) % FEATURE_STRIDE:
+                raise ValueError(f"{name} must be divisible by {FEATURE_STRIDE}, got {getattr(self, name)}")
+        # The encoder's three strided convs need at least one output row and column.
+        if self.feature_height < 12 or self.feature_width < 4:
+            raise ValueError(f"input {self.input_height_px}x{self.input_width_px} px is too small for the encoder "
+                             f"(needs at least 48x16 px)")
+
+    @property
+    def feature_height(self) -> int:
+        """Height of the 1/4-resolution feature maps and cost volume."""
+        return self.input_height_px // FEATURE_STRIDE
+
+    @property
+    def feature_width(self) -> int:
+        """Width of the 1/4-resolution feature maps and cost volume."""
+        return self.input_width_px // FEATURE_STRIDE
+
+    @property
+    def z_max_m(self) -> float:
+        """Far bound of the ROI (m, exclusive)."""
+        return self.z_min_m + self.n_voxels * self.voxel_size_m
+
+    def grid(self) -> VoxelGridSpec:
+        """The finest voxel grid this model predicts (camera optical frame)."""
+        return VoxelGridSpec(self.n_voxels, self.voxel_size_m, self.x_min_m, self.y_min_m, self.z_min_m)
+
+
+def model_config_path(name_or_path: str | Path) -> Path:
+    """Resolve a preset name (`sim`) to `configs/models/sim.yaml`; an existing path is returned as is."""
+    path = Path(name_or_path)
+    if path.suffix in (".yaml", ".yml") or path.is_file():
+        return path
+    candidate = configs_dir() / "models" / f"{name_or_path}.yaml"
+    if not candidate.is_file():
+        known = sorted(p.stem for p in (configs_dir() / "models").glob("*.yaml"))
+        raise ConfigError(f"model preset {name_or_path!r} not found; known presets: {', '.join(known)}")
+    return candidate
+
+
+def load_model_config(name_or_path: str | Path, overrides: tuple[str, ...] | list[str] = ()) -> StereoVoxelNetConfig:
+    """Load a model preset by name (configs/models/NAME.yaml) or path, then apply `key=value` overrides.
+
+    Raises:
+        ConfigError: unknown preset, unknown key, wrong type or out-of-range value.
+    """
+    return load_config(StereoVoxelNetConfig, files=[model_config_path(name_or_path)], overrides=list(overrides))

@@ -1,0 +1,169 @@
+"""StereoVoxelNet: stereo pair -> octree occupancy probabilities, with per-stage timing and executed MACs.
+
+    left, right (B, 3, H, W) -> FeatureExtractor (shared) -> ChannelReduction -> (B, 32, H/4, W/4) each
+    -> InterlaceCostVolume over the planes [0] + D_vox -> (B, P, H/4, W/4)
+    -> Encoder -> (B, 128) -> OctreeDecoder -> levels 1..max_level, (B, g, g, g) each, indexed [b, ix, iy, iz]
+
+Inputs are RGB images normalised with the ImageNet mean and std (as upstream's loaders do); `normalize_images`
+turns uint8 (H, W, 3) arrays or (B, 3, H, W) [0, 1] tensors into that.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from torch import nn
+
+from simnav.perception.stereovoxelnet.blocks import ChannelReduction, FeatureExtractor, init_weights
+from simnav.perception.stereovoxelnet.cost_volume import InterlaceCostVolume
+from simnav.perception.stereovoxelnet.decoder import OctreeDecoder
+from simnav.perception.stereovoxelnet.disparities import plane_disparities
+from simnav.perception.stereovoxelnet.encoder import Encoder
+from simnav.perception.stereovoxelnet.macs import MacHooks, MacSink
+from simnav.perception.stereovoxelnet.model_config import StereoVoxelNetConfig
+
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
+#: Stage names in execution order (decoder levels are "decoder_l1" ... "decoder_l4").
+STAGES = ("features", "cost_volume", "encoder", "decoder_l1", "decoder_l2", "decoder_l3", "decoder_l4")
+
+
+@dataclass
+class NetworkOutput:
+    """What one forward pass produced and what it cost.
+
+    Attributes:
+        probabilities: occupancy probability per decoded level, coarse to fine; level l is (B, g, g, g) with
+            g = 8 * 2**(l-1), indexed [b, ix, iy, iz] (simnav.voxels). Sparse mode: 0 outside the active sites.
+        macs: executed MACs per stage (see `STAGES`; our convention, simnav...macs), only stages that ran.
+        stage_ms: wall time per stage (ms).
+        active_voxels: computed voxels per decoded level, summed over the batch.
+        level: the finest decoded level.
+    """
+
+    probabilities: tuple[torch.Tensor, ...]
+    macs: dict[str, int] = field(default_factory=dict)
+    stage_ms: dict[str, float] = field(default_factory=dict)
+    active_voxels: tuple[int, ...] = ()
+    level: int = 0
+
+    @property
+    def total_macs(self) -> int:
+        """All executed MACs."""
+        return int(sum(self.macs.values()))
+
+    @property
+    def total_ms(self) -> float:
+        """Sum of the stage times (ms)."""
+        return float(sum(self.stage_ms.values()))
+
+
+class StereoVoxelNet(nn.Module):
+    """The network for one model config (see `StereoVoxelNetConfig`).
+
+    Args:
+        config: shapes, camera, ROI, cost volume planes, decoder mode.
+    """
+
+    def __init__(self, config: StereoVoxelNetConfig) -> None:
+        super().__init__()
+        self.config = config
+        self.planes = plane_disparities(config)
+        self.features = FeatureExtractor()
+        self.reduction = ChannelReduction()
+        self.cost_volume = InterlaceCostVolume(self.planes)
+        self.encoder = Encoder(len(self.planes), config.feature_height, config.feature_width, config.latent)
+        self.decoder = OctreeDecoder(config.decoder, config.latent, config.threshold)
+        init_weights(self)
+        if config.channels_last:
+            # Only the 2D conv weights change layout; oneDNN's channels_last kernels are 3-5x faster here.
+            for m in self.modules():
+                if isinstance(m, nn.Conv2d):
+                    m.weight.data = m.weight.data.contiguous(memory_format=torch.channels_last)
+        self._mac_hooks = MacHooks(self)
+
+    @property
+    def decoder_mode(self) -> str:
+        """straight, dense or sparse."""
+        return self.decoder.mode
+
+    def set_decoder_mode(self, mode: str) -> None:
+        """Switch between dense and sparse decoding (same weights). Straight has no heads and cannot switch."""
+        if (mode == "straight") != (self.decoder.mode == "straight"):
+            raise ValueError(f"cannot switch a {self.decoder.mode} decoder to {mode}: the side heads differ")
+        self.decoder.mode = mode
+
+    def forward(self, left: torch.Tensor, right: torch.Tensor, max_level: int = 4,
+                masks: Sequence[torch.Tensor] | None = None) -> NetworkOutput:
+        """Run the network.
+
+        Args:
+            left: (B, 3, H, W) normalised left image (H, W = the config's input size).
+            right: (B, 3, H, W) normalised right image.
+            max_level: decode levels 1..max_level only (early exit); straight mode needs 4.
+            masks: sparse mode, training: ground-truth occupancy (B, g, g, g) bool of levels 1..max_level-1,
+                used instead of the predictions to gate the next level (teacher forcing).
+
+        Returns:
+            NetworkOutput with the probabilities of levels 1..max_level and the compute record.
+        """
+        cfg = self.config
+        expected = (3, cfg.input_height_px, cfg.input_width_px)
+        if tuple(left.shape[1:]) != expected or left.shape != right.shape:
+            raise ValueError(f"expected left and right images of shape (B, {expected[0]}, {expected[1]}, "
+                             f"{expected[2]}), got {tuple(left.shape)} and {tuple(right.shape)}")
+        sink = MacSink()
+        stage_ms: dict[str, float] = {}
+        batch = left.shape[0]
+        with self._mac_hooks.attached(sink):
+            with sink.in_stage("features"):
+                t0 = time.perf_counter()
+                # Both images in one batch: one pass through the shared weights is faster than two.
+                images = torch.cat((left, right), dim=0)
+                if cfg.channels_last:
+                    images = images.contiguous(memory_format=torch.channels_last)
+                feats = self.reduction(self.features(images))
+                stage_ms["features"] = (time.perf_counter() - t0) * 1e3
+            with sink.in_stage("cost_volume"):
+                t0 = time.perf_counter()
+                volume = self.cost_volume(feats[:batch], feats[batch:], sink)
+                stage_ms["cost_volume"] = (time.perf_counter() - t0) * 1e3
+            with sink.in_stage("encoder"):
+                t0 = time.perf_counter()
+                if cfg.channels_last:
+                    volume = volume.contiguous(memory_format=torch.channels_last)
+                latent = self.encoder(volume)
+                stage_ms["encoder"] = (time.perf_counter() - t0) * 1e3
+            probs, active = self.decoder(latent, max_level, masks, sink, stage_ms)
+        return NetworkOutput(probs, dict(sink.macs), stage_ms, active, len(probs) if max_level else 0)
+
+    @torch.inference_mode()
+    def infer(self, left: torch.Tensor, right: torch.Tensor, max_level: int = 4) -> NetworkOutput:
+        """Inference: eval mode expected, no autograd, own predictions as masks."""
+        return self.forward(left, right, max_level)
+
+
+def normalize_images(images: np.ndarray | torch.Tensor) -> torch.Tensor:
+    """uint8 (H, W, 3) / (B, H, W, 3) arrays, or float (B, 3, H, W) tensors in [0, 1] -> normalised (B, 3, H, W)."""
+    if isinstance(images, np.ndarray):
+        arr = images[None] if images.ndim == 3 else images
+        x = torch.from_numpy(np.ascontiguousarray(arr)).permute(0, 3, 1, 2).float() / 255.0
+    else:
+        x = images.float()
+    mean = torch.tensor(IMAGENET_MEAN, dtype=x.dtype).view(1, 3, 1, 1)
+    std = torch.tensor(IMAGENET_STD, dtype=x.dtype).view(1, 3, 1, 1)
+    return (x - mean) / std
+
+
+def build_model(config: StereoVoxelNetConfig, seed: int | None = 0) -> StereoVoxelNet:
+    """A freshly initialised network; `seed` makes the initial weights reproducible (None: torch's state)."""
+    if seed is None:
+        return StereoVoxelNet(config)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        return StereoVoxelNet(config)
