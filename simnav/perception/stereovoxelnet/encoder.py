@@ -10,18 +10,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-
-def _out(size: int, kernel: int, stride: int, padding: int) -> int:
-    return (size + 2 * padding - kernel) // stride + 1
-
-
-def encoder_grid(feature_height: int, feature_width: int) -> tuple[int, int]:
-    """Spatial size (rows, cols) after conv3 for a (feature_height x feature_width) cost volume."""
-    h = _out(_out(_out(feature_height, 6, 2, 2), 4, 4, 0), 4, 4, 0)
-    w = _out(_out(_out(feature_width, 6, 2, 10), 4, 4, 0), 4, 4, 0)
-    if h < 1 or w < 1:
-        raise ValueError(f"a {feature_height}x{feature_width} cost volume is too small for the encoder")
-    return h, w
+from simnav.perception.stereovoxelnet.model_config import encoder_grid
 
 
 class Encoder(nn.Module):
@@ -40,6 +29,8 @@ class Encoder(nn.Module):
         self.conv2 = nn.Conv2d(64, 128, 4, 4)
         self.conv3 = nn.Conv2d(128, 256, 4, 4)
         gh, gw = encoder_grid(feature_height, feature_width)
+        if gh < 1 or gw < 1:
+            raise ValueError(f"a {feature_height}x{feature_width} cost volume is too small for the encoder")
         self.flat_features = 256 * gh * gw
         self.linear1 = nn.Linear(self.flat_features, 512)
         self.linear2 = nn.Linear(512, 512)

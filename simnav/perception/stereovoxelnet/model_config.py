@@ -14,6 +14,21 @@ from simnav.errors import ConfigError
 from simnav.resources import configs_dir
 from simnav.voxels import VoxelGridSpec
 
+
+def _conv_out(size: int, kernel: int, stride: int, padding: int) -> int:
+    return (size + 2 * padding - kernel) // stride + 1
+
+
+def encoder_grid(feature_height: int, feature_width: int) -> tuple[int, int]:
+    """Spatial size (rows, cols) after the encoder's conv3 for a (feature_height x feature_width) cost volume.
+
+    conv1 k6 s2 padding (2, 10), conv2 and conv3 k4 s4: 100x220 features give 3x7 (flatten 256*21 = 5376).
+    """
+    h = _conv_out(_conv_out(_conv_out(feature_height, 6, 2, 2), 4, 4, 0), 4, 4, 0)
+    w = _conv_out(_conv_out(_conv_out(feature_width, 6, 2, 10), 4, 4, 0), 4, 4, 0)
+    return h, w
+
+
 #: Spatial down-sampling of the feature extractor (two stride-2 stages).
 FEATURE_STRIDE = 4
 
@@ -51,9 +66,9 @@ class StereoVoxelNetConfig:
             if getattr(self, name) % FEATURE_STRIDE:
                 raise ValueError(f"{name} must be divisible by {FEATURE_STRIDE}, got {getattr(self, name)}")
         # The encoder's three strided convs need at least one output row and column.
-        if self.feature_height < 12 or self.feature_width < 4:
+        if min(encoder_grid(self.feature_height, self.feature_width)) < 1:
             raise ValueError(f"input {self.input_height_px}x{self.input_width_px} px is too small for the encoder "
-                             f"(needs at least 48x16 px)")
+                             f"(needs at least 128 px high and 64 px wide)")
 
     @property
     def feature_height(self) -> int:

@@ -1,0 +1,37 @@
+"""Small StereoVoxelNet configs and inputs shared by the network tests."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+
+from simnav.perception.stereovoxelnet import StereoVoxelNetConfig, load_model_config
+
+TINY_H, TINY_W = 128, 160
+
+
+def tiny_config(**changes: object) -> StereoVoxelNetConfig:
+    """The sim preset at a 128x160 input (focal length scaled with the width), no channels_last."""
+    sim = load_model_config("sim")
+    fx = sim.fx_px * TINY_W / sim.input_width_px
+    base = dataclasses.replace(sim, input_height_px=TINY_H, input_width_px=TINY_W, fx_px=fx, channels_last=False)
+    return dataclasses.replace(base, **changes)
+
+
+def images(batch: int = 1, seed: int = 0, h: int = TINY_H, w: int = TINY_W) -> tuple[torch.Tensor, torch.Tensor]:
+    """A deterministic random stereo pair (B, 3, h, w)."""
+    gen = torch.Generator().manual_seed(seed)
+    return torch.randn(batch, 3, h, w, generator=gen), torch.randn(batch, 3, h, w, generator=gen)
+
+
+def randomise_batchnorm(module: torch.nn.Module, seed: int = 0) -> None:
+    """Non-trivial BN affine parameters and running statistics, so equality tests exercise them."""
+    gen = torch.Generator().manual_seed(seed)
+    for m in module.modules():
+        if isinstance(m, torch.nn.modules.batchnorm._BatchNorm):
+            n = m.num_features
+            m.weight.data = 0.5 + torch.rand(n, generator=gen)
+            m.bias.data = 0.4 * torch.rand(n, generator=gen) - 0.2
+            m.running_mean.data = 0.2 * torch.rand(n, generator=gen)
+            m.running_var.data = 0.5 + torch.rand(n, generator=gen)

@@ -1,0 +1,56 @@
+import pytest
+
+from simnav.config import CameraConfig, OccupancyConfig
+from simnav.errors import ConfigError
+from simnav.perception.stereovoxelnet import load_model_config, plane_disparities, voxel_disparities
+from simnav.perception.stereovoxelnet.model_config import StereoVoxelNetConfig, encoder_grid
+
+DS_DVOX = [4, 5, 6, 7, 8, 9, 11, 13, 16, 21, 30]
+
+
+def test_dvox_drivingstereo_matches_paper_code():
+    cfg = load_model_config("paper-drivingstereo")
+    assert voxel_disparities(1003.556, 0.54, 0.5, 4, 0.0, 32.0) == DS_DVOX
+    assert plane_disparities(cfg) == (0, *DS_DVOX)
+
+
+def test_dvox_own_robot_variant_drops_smallest():
+    # The paper's ZED2 dataset (facts section 2): f 365.68, b 0.12, 0.1 m voxels, alpha 2, smallest dropped.
+    assert voxel_disparities(365.68, 0.12, 0.1, 2, 0.0, 6.4, drop_smallest=True) == [3, 4, 5, 6, 7, 8, 10, 12, 16,
+                                                                                     22, 37]
+
+
+def test_ablation_plane_sets():
+    cfg = load_model_config("paper-drivingstereo")
+    for kind, n, step in (("full", 48, 1), ("even", 24, 2), ("eveneven", 12, 4)):
+        planes = plane_disparities(StereoVoxelNetConfig(cost_volume=kind))
+        assert len(planes) == n and planes[1] == step and planes[0] == 0
+    assert len(plane_disparities(cfg)) == 12
+
+
+def test_presets_load_and_describe_their_grid():
+    ds = load_model_config("paper-drivingstereo")
+    assert (ds.input_height_px, ds.input_width_px, ds.fx_px, ds.baseline_m) == (400, 880, 1003.556, 0.54)
+    grid = ds.grid()
+    assert list(grid.min_m) == [-16.0, -31.0, 0.0] and list(grid.max_m) == [16.0, 1.0, 32.0]
+    assert encoder_grid(ds.feature_height, ds.feature_width) == (3, 7)  # upstream's 5376 = 256 * 3 * 7
+    sim = load_model_config("sim")
+    cam = CameraConfig()
+    assert (sim.input_width_px, sim.input_height_px, sim.fx_px, sim.baseline_m) == (cam.width_px, cam.height_px,
+                                                                                 cam.fx_px, cam.baseline_m)
+    assert sim.grid().max_m[1] == pytest.approx(0.2)  # 10 cm above the ground of a camera 0.30 m up
+    assert sim.voxel_size_m == OccupancyConfig().voxel_size_m
+    assert plane_disparities(sim) == (0, 1, 2, 3, 4, 5, 6, 8, 11, 19)
+
+
+def test_bad_presets_and_values_raise_config_error(tmp_path):
+    with pytest.raises(ConfigError, match="not found"):
+        load_model_config("no-such-preset")
+    with pytest.raises(ConfigError, match="decoder"):
+        load_model_config("sim", overrides=["decoder=octree"])
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("input_height_px: 250\n")
+    with pytest.raises(ConfigError, match="divisible by 4"):
+        load_model_config(bad)
+    with pytest.raises(ConfigError, match="unknown key"):
+        load_model_config("sim", overrides=["max_disp=10"])
