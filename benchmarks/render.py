@@ -1,0 +1,179 @@
+"""Stereo render and physics step timing: prints a markdown table.
+
+For each resolution and renderer it times `StereoRig.render` (two getCameraImage calls plus the post-processing:
+RGB slicing, metric depth, segmentation, optionally the sensor model) against two bare getCameraImage calls from the
+same poses, and reports the overhead; then the physics step time with the robot driving.
+
+The scene is `random:cluttered:0` built by simnav's world builder when that is available, else a stand-in made
+here from pybullet primitives with a numpy noise texture. The robot drives an arc through it so every frame
+differs.
+
+    python benchmarks/render.py            # full run
+    python benchmarks/render.py --quick    # a few frames per configuration
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pybullet as p
+
+from simnav.config import CameraConfig, CameraMountConfig, RobotConfig, SensorConfig
+from simnav.errors import SimnavError
+from simnav.sim.client import connect, disconnect
+from simnav.sim.robot import JackalRobot
+from simnav.sim.sensor_model import SensorModel
+from simnav.sim.stereo import StereoRig
+from simnav.types import Lighting, Pose2D, Twist
+
+# (width, height, fx): ZED2 VGA scaled, fx chosen for the same ~100 degree horizontal field of view.
+RESOLUTIONS = ((320, 180, 134.0), (448, 256, 188.0), (672, 376, 266.0), (880, 400, 369.0))
+WORLD = "random:cluttered:0"
+
+
+def build_scene(client: int, rng: np.random.Generator, scene: str) -> tuple[Pose2D, int, Lighting, str]:
+    """Populate `client` with `scene` ("world" or "standin"); returns (start, ground id, lighting, description)."""
+    if scene == "standin":
+        return (*_standin_scene(client, rng), "stand-in: textured ground + 30 boxes and cylinders")
+    try:
+        from simnav.config import WorldConfig
+        from simnav.sim.world_builder import build_world
+        from simnav.sim.world_sources import resolve_world
+    except ImportError:
+        pass
+    else:
+        try:
+            spec = resolve_world(WORLD)
+            world = build_world(spec, client, WorldConfig(), rng)
+        except SimnavError as exc:
+            print(f"world builder failed ({exc}); using the stand-in scene", file=sys.stderr)
+        else:
+            return spec.start, world.ground_id, world.lighting, f"{WORLD} ({len(world.body_names)} obstacles)"
+    return (*_standin_scene(client, rng), "stand-in: textured ground + 30 boxes and cylinders")
+
+
+def _standin_scene(client: int, rng: np.random.Generator) -> tuple[Pose2D, int, Lighting]:
+    """A textured ground plus 30 textured boxes and cylinders scattered in front of the start pose."""
+    img = np.zeros((256, 256), np.float32)
+    for s in (8, 16, 32, 64, 128):
+        img += cv2.resize(rng.standard_normal((s, s)).astype(np.float32), (256, 256),
+                          interpolation=cv2.INTER_CUBIC) * s ** -0.3
+    img = ((img - img.min()) / np.ptp(img) * 255).astype(np.uint8)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "noise.png"
+        cv2.imwrite(str(path), cv2.merge([img, img, img]))
+        texture = p.loadTexture(str(path), physicsClientId=client)
+    ground_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=(25, 25, 0.05), physicsClientId=client)
+    ground_vis = p.createVisualShape(p.GEOM_BOX, halfExtents=(25, 25, 0.05), physicsClientId=client)
+    ground = p.createMultiBody(0, ground_col, ground_vis, basePosition=(0, 0, -0.05), physicsClientId=client)
+    p.changeDynamics(ground, -1, lateralFriction=1.0, physicsClientId=client)
+    p.changeVisualShape(ground, -1, textureUniqueId=texture, physicsClientId=client)
+    for _ in range(30):
+        x, y = rng.uniform(1.5, 12.0), rng.uniform(-5.0, 5.0)
+        if rng.random() < 0.5:
+            half = rng.uniform(0.15, 0.6, 3)
+            col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=client)
+            vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, physicsClientId=client)
+            z = half[2]
+        else:
+            r, h = rng.uniform(0.1, 0.4), rng.uniform(0.4, 1.5)
+            col = p.createCollisionShape(p.GEOM_CYLINDER, radius=r, height=h, physicsClientId=client)
+            vis = p.createVisualShape(p.GEOM_CYLINDER, radius=r, length=h, physicsClientId=client)
+            z = h / 2
+        body = p.createMultiBody(0, col, vis, basePosition=(x, y, z), physicsClientId=client)
+        p.changeVisualShape(body, -1, textureUniqueId=texture, rgbaColor=(*rng.uniform(0.5, 1.0, 3), 1),
+                            physicsClientId=client)
+    return Pose2D(0.0, 0.0, 0.0), ground, Lighting()
+
+
+def poses(start: Pose2D, n: int) -> list[np.ndarray]:
+    """`n` robot poses along a gentle arc from the start, so consecutive frames differ."""
+    return [Pose2D(start.x_m + 0.05 * k, start.y_m + 0.01 * k, start.yaw_rad + 0.02 * k).matrix() for k in range(n)]
+
+
+def time_render(client: int, renderer: str, width: int, height: int, fx: float, lighting: Lighting,
+                start: Pose2D, frames: int, sensor: SensorModel | None) -> tuple[float, float]:
+    """Median ms of (render(), two bare getCameraImage calls), interleaved per pose to share any drift."""
+    cam = CameraConfig(width_px=width, height_px=height, fx_px=fx, fy_px=fx).model()
+    rig = StereoRig(client, cam, CameraMountConfig(), sensor=sensor, renderer=renderer, lighting=lighting)
+    seq = poses(start, frames + 1)
+    rig.render(seq[0])                       # warm-up: texture upload, first-call allocations
+    full, bare = [], []
+    for T in seq[1:]:
+        bare.append(rig.render_bare_pair_for_benchmark(T))
+        t0 = time.perf_counter()
+        rig.render(T)
+        full.append(time.perf_counter() - t0)
+    return 1e3 * statistics.median(full), 1e3 * statistics.median(bare)
+
+
+def time_physics(client: int, start: Pose2D, steps: int) -> float:
+    """Median ms per physics step (apply_control + stepSimulation) with the robot driving an arc."""
+    robot = JackalRobot(client, RobotConfig(), 240, start)
+    robot.set_command(Twist(0.5, 0.3))
+    times = []
+    for _ in range(steps):
+        t0 = time.perf_counter()
+        robot.apply_control()
+        p.stepSimulation(physicsClientId=client)
+        times.append(time.perf_counter() - t0)
+    robot.reset(start)
+    return 1e3 * statistics.median(times)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="a few frames per configuration")
+    parser.add_argument("--frames", type=int, default=None, help="frames per configuration (default 30, quick 5)")
+    parser.add_argument("--renderers", default="tiny,egl", help="comma-separated: tiny, egl")
+    parser.add_argument("--scene", choices=("world", "standin"), default="world",
+                        help=f"world: {WORLD} from the world builder (stand-in if unavailable); standin: primitives")
+    args = parser.parse_args(argv)
+    frames = args.frames or (5 if args.quick else 30)
+    resolutions = RESOLUTIONS[:2] if args.quick else RESOLUTIONS
+
+    print(f"machine: {platform.platform()}, {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} CPUs, Python {platform.python_version()}, pybullet {p.getAPIVersion()}")
+    rows = []
+    physics_ms = None
+    scene = ""
+    for renderer in args.renderers.split(","):
+        try:
+            client = connect(renderer=renderer)
+        except SimnavError as exc:
+            print(f"renderer {renderer}: skipped ({exc})")
+            continue
+        try:
+            start, _, lighting, scene = build_scene(client, np.random.default_rng(0), args.scene)
+            # Render-only timings come first so the robot body does not move between render configs.
+            robot = JackalRobot(client, RobotConfig(), 240, start)
+            for width, height, fx in resolutions:
+                for label, sensor in (("off", None), ("zed2", SensorModel(SensorConfig(), np.random.default_rng(0)))):
+                    full, bare = time_render(client, renderer, width, height, fx, lighting, start, frames, sensor)
+                    rows.append((renderer, f"{width}x{height}", label, full, bare))
+            p.removeBody(robot.body_id, physicsClientId=client)
+            if physics_ms is None:
+                physics_ms = time_physics(client, start, 240 if args.quick else 2400)
+        finally:
+            disconnect(client)
+
+    print(f"scene: {scene}; {frames} frames per row, median; overhead = render() / two bare getCameraImage - 1\n")
+    print("| renderer | resolution | sensor model | StereoFrame render (ms) | 2x bare getCameraImage (ms) | overhead |")
+    print("|---|---|---|---|---|---|")
+    for renderer, res, label, full, bare in rows:
+        print(f"| {renderer} | {res} | {label} | {full:.1f} | {bare:.1f} | {100 * (full / bare - 1):+.1f}% |")
+    if physics_ms is not None:
+        print(f"\nphysics step with the robot (apply_control + stepSimulation, 240 Hz): {physics_ms:.3f} ms")
+
+
+if __name__ == "__main__":
+    main()
