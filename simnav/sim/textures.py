@@ -8,6 +8,8 @@ texture at all the scales a camera sees, so every pattern carries fractal noise 
 
 from __future__ import annotations
 
+import colorsys
+
 import numpy as np
 
 from simnav.sim.world_spec import SurfaceSpec
@@ -103,7 +105,7 @@ def _colourise(g: np.ndarray, colors: np.ndarray) -> np.ndarray:
     if len(colors) == 1:
         # One colour: modulate its brightness instead of blending between colours.
         return colors[0][None, None, :] * (1.0 + 0.45 * np.clip(g, -2.2, 2.2))[..., None]
-    t = np.clip(0.5 + g / 4.0, 0.0, 1.0) * (len(colors) - 1)
+    t = np.clip(0.5 + g / 3.0, 0.0, 1.0) * (len(colors) - 1)
     i = np.minimum(np.floor(t).astype(int), len(colors) - 2)
     w = (t - i)[..., None]
     return colors[i] * (1.0 - w) + colors[i + 1] * w
@@ -142,10 +144,15 @@ def random_surface(rng: np.random.Generator, strength: float | None = None, scal
         patterns: the patterns to choose from.
     """
     pattern = str(rng.choice(patterns))
-    base = rng.uniform(0.15, 0.85, 3)
+    # Materials are mostly muted: low saturation, mid brightness, any hue; the colours vary around one base.
+    hue, sat, val = rng.uniform(0.0, 1.0), rng.uniform(0.0, 0.55) ** 1.5, rng.uniform(0.3, 0.85)
     n_colors = int(rng.integers(2, 4))
-    colors = tuple(tuple(float(c) for c in np.clip(base + rng.normal(0.0, 0.18, 3), 0.0, 1.0))
-                   for _ in range(n_colors))
+    colors = []
+    for _ in range(n_colors):
+        rgb = colorsys.hsv_to_rgb((hue + rng.normal(0.0, 0.03)) % 1.0, float(np.clip(sat + rng.normal(0, 0.08), 0, 1)),
+                                  float(np.clip(val + rng.normal(0.0, 0.15), 0.05, 0.95)))
+        colors.append(tuple(float(c) for c in rgb))
+    colors = tuple(colors)
     if strength is None:
         weak = pattern == "plain" or rng.random() < 0.3
         strength = float(rng.uniform(0.03, 0.3) if weak else rng.uniform(0.5, 1.0))

@@ -152,14 +152,13 @@ def build_world(spec: WorldSpec, client: int, cfg: WorldConfig, rng: np.random.G
         body_names: dict[int, str] = {}
         groups: dict[SurfaceSpec, list[int]] = {spec.ground: [ground_id]}
         shapes: dict[tuple, tuple[int, int]] = {}
-        for batch in _batches(spec.obstacles):
-            first = batch[0]
-            col, vis = shapes.get(_shape_key(first)) or shapes.setdefault(
-                _shape_key(first), _make_shapes(client, first, meshes, cache))
-            ids = _create_bodies(client, col, vis, batch)
-            for body, obstacle in zip(ids, batch, strict=True):
-                body_names[body] = obstacle.name
-                groups.setdefault(obstacle.surface, []).append(body)
+        for obstacle in spec.obstacles:
+            key = _shape_key(obstacle)
+            if key not in shapes:
+                shapes[key] = _make_shapes(client, obstacle, meshes, cache)
+            body = _create_body(client, *shapes[key], obstacle)
+            body_names[body] = obstacle.name
+            groups.setdefault(obstacle.surface, []).append(body)
         surface_groups = []
         for surface, bodies in groups.items():
             if cfg.randomize_textures:
@@ -208,14 +207,6 @@ def _shape_key(o: ObstacleSpec) -> tuple:
     return (o.shape, o.size_m, o.radius_m, o.height_m, o.mesh_file, o.mesh_scale, o.surface.scale_m)
 
 
-def _batches(obstacles: tuple[ObstacleSpec, ...]) -> list[list[ObstacleSpec]]:
-    """Group obstacles that share shape and orientation, in spec order, so one createMultiBody call makes them all."""
-    groups: dict[tuple, list[ObstacleSpec]] = {}
-    for o in obstacles:
-        groups.setdefault((_shape_key(o), o.roll_rad, o.pitch_rad, o.yaw_rad), []).append(o)
-    return list(groups.values())
-
-
 def _visual_mesh(o: ObstacleSpec, meshes: dict[str, UVMesh]) -> UVMesh:
     if o.shape == "box":
         return box_mesh(o.size_m)
@@ -248,16 +239,15 @@ def _make_shapes(client: int, o: ObstacleSpec, meshes: dict[str, UVMesh], cache:
     return col, vis
 
 
-def _create_bodies(client: int, col: int, vis: int, batch: list[ObstacleSpec]) -> list[int]:
-    """Static bodies for obstacles of one shape and orientation (a single batched call for many)."""
-    first = batch[0]
-    orientation = p.getQuaternionFromEuler([first.roll_rad, first.pitch_rad, first.yaw_rad])
-    if len(batch) == 1:
-        return [p.createMultiBody(0.0, col, vis, basePosition=list(first.position_m), baseOrientation=orientation,
-                                  physicsClientId=client)]
-    ids = p.createMultiBody(0.0, col, vis, baseOrientation=orientation,
-                            batchPositions=[list(o.position_m) for o in batch], physicsClientId=client)
-    return list(ids)
+def _create_body(client: int, col: int, vis: int, o: ObstacleSpec) -> int:
+    """One static body for obstacle `o`.
+
+    pybullet 3.2.7's batchPositions drops all but the last body of a batch from its body list, so bodies are made
+    one by one; 365 cylinders still take about 0.1 s.
+    """
+    orientation = p.getQuaternionFromEuler([o.roll_rad, o.pitch_rad, o.yaw_rad])
+    return p.createMultiBody(0.0, col, vis, basePosition=list(o.position_m), baseOrientation=orientation,
+                             physicsClientId=client)
 
 
 def _texture_size(texture_px: int, is_ground: bool) -> int:
