@@ -314,7 +314,9 @@ class DwaConfig:
     """
 
     sim_time_s: float = spec(2.0, gt=0.0, le=10.0, doc="rollout horizon (s)")
-    sim_granularity_m: float = spec(0.025, gt=0.0, le=1.0, doc="largest step between rollout poses (m)")
+    sim_granularity_m: float = spec(0.05, gt=0.0, le=1.0,
+                                    doc="largest step between rollout poses (m); at most the local cell size, so "
+                                        "no footprint sample can step over a cell")
     angular_sim_granularity_rad: float = spec(0.1, gt=0.0, le=1.0, doc="largest turn between rollout poses (rad)")
     max_rollout_steps: int = spec(120, ge=2, le=2000, doc="cap on rollout poses per sample")
     vx_samples: int = spec(8, ge=1, le=100)

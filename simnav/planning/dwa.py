@@ -1,0 +1,444 @@
+"""Dynamic Window Approach local planner with vectorised rollouts over a costmap (numpy only).
+
+One control tick, as base_local_planner's TrajectoryPlannerROS with `dwa: true` does it:
+1. the dynamic window: velocities reachable from the measured (v, w) within one control period at the
+   acceleration limits, intersected with the velocity limits;
+2. samples on a grid over the window, always including stopping (v = 0) and driving straight (w = 0);
+3. rollouts at constant (v, w) over `sim_time` (closed-form unicycle arcs, all samples x steps in one array);
+4. the footprint (not just the centre) looked up at every rollout pose; a rollout is rejected when it collides
+   (any footprint sample on a lethal cell, or the centre on an inscribed cell) or when the robot could not brake
+   to a stop at `brake_acc` before its first colliding pose (Fox et al.: v <= sqrt(2 * dist * a_brake));
+5. the cost of each admissible rollout (metres, like meter_scoring):
+   `pdist * path distance of the end point + align * path distance of a point heading_lookahead ahead of it
+   + gdist * distance to go along the path from the end point + occdist * max footprint cost
+   + speed * (max_vel_x - v)`; the cheapest wins (ties go to the first sample, so planning is deterministic).
+A recovery runs when no rollout is admissible or the robot has made no progress for `stuck_timeout_s`: rotate in
+place toward the path, and if that does not free it, back up a little at `escape_vel`, like move_base's recovery
+behaviours. Every command respects the velocity limits and, from a state inside them, the acceleration limits.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from simnav.config import DwaConfig
+from simnav.mapping.costmap import Costmap
+from simnav.mapping.inflation import COST_FREE, COST_LETHAL
+from simnav.types import Pose2D, Twist
+
+log = logging.getLogger(__name__)
+
+
+def _wrap(angle: np.ndarray | float) -> np.ndarray | float:
+    """Angle(s) wrapped to [-pi, pi)."""
+    return (np.asarray(angle) + math.pi) % (2 * math.pi) - math.pi
+
+
+def _window_1d(current: float, step: float, lo_limit: float, hi_limit: float) -> tuple[float, float]:
+    """[current - step, current + step] intersected with [lo_limit, hi_limit].
+
+    When the two do not overlap (the measured velocity is outside the limits and cannot get back in one period),
+    the window collapses onto the reachable value nearest the limits when that is below them, and onto the limit
+    when above: the velocity limits win over the acceleration limit.
+    """
+    lo, hi = max(current - step, lo_limit), min(current + step, hi_limit)
+    if lo <= hi:
+        return lo, hi
+    nearest = current + step if current + step < lo_limit else hi_limit
+    return nearest, nearest
+
+
+def dynamic_window(twist: Twist, dt_s: float, cfg: DwaConfig) -> tuple[float, float, float, float]:
+    """Forward velocities reachable within one control period.
+
+    Args:
+        twist: the measured velocity (robot frame).
+        dt_s: control period (s).
+        cfg: limits.
+
+    Returns:
+        (v_lo, v_hi, w_lo, w_hi) in m/s and rad/s, with 0 <= v_lo <= v_hi <= max_vel_x unless the robot is
+        still reversing faster than it can stop in one period.
+    """
+    v_lo, v_hi = _window_1d(twist.v_mps, cfg.acc_lim_x * dt_s, 0.0, cfg.max_vel_x)
+    w_lo, w_hi = _window_1d(twist.w_radps, cfg.acc_lim_theta * dt_s, -cfg.max_vel_theta, cfg.max_vel_theta)
+    return v_lo, v_hi, w_lo, w_hi
+
+
+def sample_velocities(window: tuple[float, float, float, float], cfg: DwaConfig) -> np.ndarray:
+    """A (v, w) grid over the dynamic window.
+
+    `vx_samples` speeds from max(v_lo, min_vel_x) to v_hi (or over the whole window when min_vel_x is out of
+    reach) plus v = 0 when reachable; `vtheta_samples` yaw rates over [w_lo, w_hi] plus w = 0 when reachable.
+    In-place rotations slower than `min_in_place_vel_theta` are dropped (they barely turn a skid-steer base).
+
+    Returns:
+        (N, 2) float64 samples (v_mps, w_radps), v ascending then w ascending.
+    """
+    v_lo, v_hi, w_lo, w_hi = window
+    start = max(v_lo, cfg.min_vel_x)
+    vs = np.linspace(start, v_hi, cfg.vx_samples) if start <= v_hi else np.linspace(v_lo, v_hi, cfg.vx_samples)
+    if v_lo <= 0.0 <= v_hi:
+        vs = np.append(vs, 0.0)
+    ws = np.linspace(w_lo, w_hi, cfg.vtheta_samples)
+    if w_lo <= 0.0 <= w_hi:
+        ws = np.append(ws, 0.0)
+    vs, ws = np.unique(vs), np.unique(ws)
+    v, w = np.meshgrid(vs, ws, indexing="ij")
+    samples = np.stack([v.ravel(), w.ravel()], axis=1)
+    in_place = samples[:, 0] == 0.0
+    too_slow = in_place & (samples[:, 1] != 0.0) & (np.abs(samples[:, 1]) < cfg.min_in_place_vel_theta)
+    return samples[~too_slow]
+
+
+def rollout_steps(samples: np.ndarray, cfg: DwaConfig) -> int:
+    """Steps per rollout so that no step moves more than `sim_granularity_m` or turns more than the angular one."""
+    if len(samples) == 0:
+        return 2
+    dist = float(np.abs(samples[:, 0]).max()) * cfg.sim_time_s
+    turn = float(np.abs(samples[:, 1]).max()) * cfg.sim_time_s
+    n = math.ceil(max(dist / cfg.sim_granularity_m, turn / cfg.angular_sim_granularity_rad))
+    return int(min(max(n, 2), cfg.max_rollout_steps))
+
+
+def rollout(pose: np.ndarray, samples: np.ndarray, sim_time_s: float, n_steps: int) -> np.ndarray:
+    """Constant-velocity unicycle rollouts, exact arcs.
+
+    Args:
+        pose: (3,) start (x_m, y_m, yaw_rad) in the world frame.
+        samples: (N, 2) (v_mps, w_radps).
+        sim_time_s: horizon (s).
+        n_steps: poses after the start; step k is at time k * sim_time_s / n_steps.
+
+    Returns:
+        (N, n_steps + 1, 3) float64 world poses, index 0 the start.
+    """
+    t = np.linspace(0.0, sim_time_s, n_steps + 1)[None, :]
+    v = samples[:, 0:1]
+    w = samples[:, 1:2]
+    x0, y0, yaw0 = (float(c) for c in pose)
+    yaw = yaw0 + w * t
+    straight = np.abs(w) < 1e-9
+    w_safe = np.where(straight, 1.0, w)
+    # Arc: x = x0 + v/w (sin(yaw) - sin(yaw0)); the straight limit is x0 + v t cos(yaw0).
+    x = np.where(straight, x0 + v * t * math.cos(yaw0), x0 + v / w_safe * (np.sin(yaw) - math.sin(yaw0)))
+    y = np.where(straight, y0 + v * t * math.sin(yaw0), y0 - v / w_safe * (np.cos(yaw) - math.cos(yaw0)))
+    return np.stack([x, y, yaw], axis=-1)
+
+
+def local_path(path: np.ndarray, robot_xy: np.ndarray, costmap: Costmap) -> tuple[np.ndarray, np.ndarray]:
+    """The part of the global path the local planner follows, with the distance to go from each waypoint.
+
+    From the waypoint nearest the robot onwards, up to the first waypoint that leaves the costmap (that last one
+    inside is the local goal, as in move_base).
+
+    Args:
+        path: (K, 2) world waypoints (m).
+        robot_xy: (2,) robot position (m).
+        costmap: the local costmap.
+
+    Returns:
+        ((M, 2) waypoints, (M,) remaining path length to the local goal (m)).
+    """
+    d = np.hypot(*(path - robot_xy).T)
+    nearest = int(np.argmin(d))
+    ahead = path[nearest:]
+    inside = costmap.in_bounds(costmap.world_to_cell(ahead))
+    outside = np.flatnonzero(~inside)
+    if len(outside):
+        ahead = ahead[:max(int(outside[0]), 1)]
+    seg = np.hypot(*np.diff(ahead, axis=0).T)
+    to_go = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0]])
+    return ahead, to_go
+
+
+def densify(path: np.ndarray, spacing_m: float) -> np.ndarray:
+    """Insert points so consecutive waypoints of `path` (K, 2) are at most `spacing_m` apart -> (K', 2)."""
+    if len(path) < 2:
+        return path
+    seg = np.diff(path, axis=0)
+    n = np.maximum(np.ceil(np.hypot(*seg.T) / spacing_m).astype(int), 1)
+    frac = np.concatenate([np.arange(k) / k for k in n])
+    starts = np.repeat(path[:-1], n, axis=0)
+    out = starts + np.repeat(seg, n, axis=0) * frac[:, None]
+    return np.vstack([out, path[-1:]])
+
+
+@dataclass(frozen=True)
+class DwaResult:
+    """One tick of the local planner.
+
+    Attributes:
+        cmd: the velocity command (robot frame).
+        trajectory: (T + 1, 3) world poses of the chosen rollout (the recovery's motion during a recovery).
+        cost: its cost (inf when nothing was admissible).
+        n_samples: velocity samples evaluated.
+        n_admissible: samples that neither collide nor fail the braking test.
+        recovery: "" in normal operation, else the active recovery phase: "rotate" or "backup".
+        goal_reached: whether the robot is within `xy_goal_tolerance_m` of the goal (it is braking to a stop).
+        samples: (N, 2) the (v, w) samples.
+        sample_costs: (N,) their costs, inf for the inadmissible ones.
+    """
+
+    cmd: Twist
+    trajectory: np.ndarray
+    cost: float
+    n_samples: int
+    n_admissible: int
+    recovery: str = ""
+    goal_reached: bool = False
+    samples: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    sample_costs: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+@dataclass(frozen=True)
+class _Scored:
+    samples: np.ndarray
+    trajectories: np.ndarray
+    costs: np.ndarray
+    n_admissible: int
+
+
+class DwaPlanner:
+    """The DWA local planner with its recovery behaviour; `plan` is called once per control tick."""
+
+    def __init__(self, cfg: DwaConfig) -> None:
+        """Create a planner in normal (not recovering) mode."""
+        self.cfg = cfg
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget progress tracking and any recovery in progress (e.g. for a new goal)."""
+        self._progress_xy: np.ndarray | None = None
+        self._since_progress_s = 0.0
+        self._recovery = ""
+        self._recovery_stage = 0
+        self._phase_s = 0.0
+        self._backup_from: np.ndarray | None = None
+        self.recoveries = 0
+
+    @property
+    def brake_acc_mps2(self) -> float:
+        """Deceleration assumed by the braking admissibility test (m/s^2)."""
+        return self.cfg.acc_lim_x if self.cfg.brake_acc_mps2 is None else self.cfg.brake_acc_mps2
+
+    @property
+    def _unknown_cost(self) -> int:
+        return COST_LETHAL if self.cfg.unknown_is_obstacle else COST_FREE
+
+    # ------------------------------------------------------------------ the tick
+
+    def plan(self, pose: Pose2D, twist: Twist, path: np.ndarray | None, goal_xy: np.ndarray | tuple[float, float],
+             costmap: Costmap, dt_s: float) -> DwaResult:
+        """Choose the velocity command for the next control period.
+
+        Args:
+            pose: robot pose in the world (odometry) frame.
+            twist: measured robot velocity.
+            path: (K, 2) global path in the world frame (m); None (no global path) follows the straight line to
+                the goal.
+            goal_xy: (2,) goal position (m, world).
+            costmap: local costmap in the same frame.
+            dt_s: control period (s): the time the command will be held, which sizes the dynamic window.
+
+        Returns:
+            The command and diagnostics.
+        """
+        if dt_s <= 0:
+            raise ValueError(f"dt_s must be positive, got {dt_s}")
+        cfg = self.cfg
+        xy = np.array([pose.x_m, pose.y_m])
+        p0 = np.array([pose.x_m, pose.y_m, pose.yaw_rad])
+        goal = np.asarray(goal_xy, dtype=np.float64)[:2]
+        if np.hypot(*(goal - xy)) <= cfg.xy_goal_tolerance_m:
+            self.reset()
+            return DwaResult(self._toward(twist, 0.0, 0.0, dt_s), p0[None, :], 0.0, 0, 0, goal_reached=True)
+
+        if path is None or len(path) < 2:
+            path = np.stack([xy, goal])
+        waypoints, to_go = local_path(densify(np.asarray(path, dtype=np.float64), costmap.resolution_m * 2),
+                                      xy, costmap)
+        self._track_progress(xy, dt_s)
+
+        if not self._recovery:
+            scored = self._score(p0, twist, waypoints, to_go, costmap, dt_s,
+                                 near_goal=to_go[0] < 2 * cfg.heading_lookahead_m)
+            best = int(np.argmin(scored.costs))
+            v, w = (float(c) for c in scored.samples[best])
+            # Standing still is the best the window offers: nothing better will come by waiting.
+            parked = v == 0.0 and w == 0.0 and abs(twist.v_mps) < 0.05 and abs(twist.w_radps) < 0.1
+            stuck = self._since_progress_s >= cfg.stuck_timeout_s
+            if scored.n_admissible and not stuck and not parked:
+                return DwaResult(self._toward(twist, v, w, dt_s), scored.trajectories[best],
+                                 float(scored.costs[best]), len(scored.samples), scored.n_admissible,
+                                 samples=scored.samples, sample_costs=scored.costs)
+            why = "no admissible trajectory" if not scored.n_admissible else "stuck" if stuck else "blocked"
+            log.info("dwa: %s; starting recovery", why)
+            self._start_recovery(xy)
+            n_samples, n_admissible = len(scored.samples), scored.n_admissible
+        else:
+            n_samples, n_admissible = 0, 0
+        cmd, traj, phase = self._recover(p0, twist, waypoints, goal, costmap, dt_s)
+        return DwaResult(cmd, traj, math.inf, n_samples, n_admissible, recovery=phase)
+
+    # ------------------------------------------------------------------ scoring
+
+    def _score(self, p0: np.ndarray, twist: Twist, waypoints: np.ndarray, to_go: np.ndarray, costmap: Costmap,
+               dt_s: float, near_goal: bool) -> _Scored:
+        cfg = self.cfg
+        samples = sample_velocities(dynamic_window(twist, dt_s, cfg), cfg)
+        steps = rollout_steps(samples, cfg)
+        traj = rollout(p0, samples, cfg.sim_time_s, steps)
+        fp_cost, collides = costmap.footprint_check(traj, self._unknown_cost)
+        admissible = self._admissible(samples, traj, collides, costmap)
+
+        end = traj[:, -1, :2]
+        heading = np.stack([np.cos(traj[:, -1, 2]), np.sin(traj[:, -1, 2])], axis=1)
+        front = end + cfg.heading_lookahead_m * heading
+        d_end = np.hypot(end[:, None, 0] - waypoints[None, :, 0], end[:, None, 1] - waypoints[None, :, 1])
+        d_front = np.hypot(front[:, None, 0] - waypoints[None, :, 0], front[:, None, 1] - waypoints[None, :, 1])
+        path_dist = d_end.min(axis=1)
+        # Distance to go: to some waypoint, then along the path; the min over waypoints follows the path's shape.
+        goal_dist = (d_end + to_go[None, :]).min(axis=1)
+        # Near the goal the heading point overshoots it and would hold the robot back; drop the alignment there.
+        align = 0.0 if near_goal else cfg.align_scale
+        occ = fp_cost.max(axis=1).astype(np.float64)
+        cost = (cfg.pdist_scale * path_dist + align * d_front.min(axis=1) + cfg.gdist_scale * goal_dist
+                + cfg.occdist_scale * occ + cfg.speed_scale * (cfg.max_vel_x - samples[:, 0]))
+        cost = np.where(admissible, cost, np.inf)
+        return _Scored(samples, traj, cost, int(admissible.sum()))
+
+    def _admissible(self, samples: np.ndarray, traj: np.ndarray, collides: np.ndarray, costmap: Costmap) -> np.ndarray:
+        """Which rollouts may be driven: collision rules plus the braking test.
+
+        When the robot already overlaps an obstacle (a noisy cell, a brush), every rollout "collides" at its
+        start; then a rollout is admissible only if it never adds lethal footprint samples and ends with fewer,
+        so the planner can still steer out.
+        """
+        cfg = self.cfg
+        n_steps = traj.shape[1] - 1
+        if collides[0, 0]:
+            counts = self._lethal_counts(traj, costmap)
+            return (counts.max(axis=1) <= counts[:, 0]) & (counts[:, -1] < counts[:, 0])
+        hit = collides[:, 1:]
+        any_hit = hit.any(axis=1)
+        first = np.where(any_hit, hit.argmax(axis=1), n_steps)  # poses 0..first are free: first step index + 1
+        dt = cfg.sim_time_s / n_steps
+        free_t = first * dt
+        # Must stop before the first colliding pose, at the braking limits (Fox et al.'s admissible velocities).
+        can_brake = ((samples[:, 0] ** 2 <= 2.0 * self.brake_acc_mps2 * np.abs(samples[:, 0]) * free_t + 1e-12)
+                     & (samples[:, 1] ** 2 <= 2.0 * cfg.acc_lim_theta * np.abs(samples[:, 1]) * free_t + 1e-12))
+        can_brake |= ~any_hit
+        if cfg.reject_any_collision:
+            return ~any_hit
+        return can_brake
+
+    def _lethal_counts(self, traj: np.ndarray, costmap: Costmap) -> np.ndarray:
+        pts = costmap.footprint.place(traj)
+        costs = costmap.cost_at(pts, unknown_cost=self._unknown_cost)
+        return (costs == COST_LETHAL).sum(axis=-1)
+
+    # ------------------------------------------------------------------ commands
+
+    def _toward(self, twist: Twist, v: float, w: float, dt_s: float) -> Twist:
+        """Command (v, w) limited to the acceleration and velocity limits from the measured twist."""
+        cfg = self.cfg
+        v_lo, v_hi = _window_1d(twist.v_mps, cfg.acc_lim_x * dt_s, cfg.escape_vel, cfg.max_vel_x)
+        w_lo, w_hi = _window_1d(twist.w_radps, cfg.acc_lim_theta * dt_s, -cfg.max_vel_theta, cfg.max_vel_theta)
+        return Twist(float(min(max(v, v_lo), v_hi)), float(min(max(w, w_lo), w_hi)))
+
+    # ------------------------------------------------------------------ progress and recovery
+
+    def _track_progress(self, xy: np.ndarray, dt_s: float) -> None:
+        """Restart the stuck timer whenever the robot has moved `progress_dist_m` (turning alone is no progress)."""
+        if self._progress_xy is None or np.hypot(*(xy - self._progress_xy)) >= self.cfg.progress_dist_m:
+            self._progress_xy = xy.copy()
+            self._since_progress_s = 0.0
+            if not self._recovery:
+                # Moving under the planner's own steam: the next recovery starts again with a rotation.
+                self._recovery_stage = 0
+        else:
+            self._since_progress_s += dt_s
+
+    def _start_recovery(self, xy: np.ndarray) -> None:
+        self._recovery_stage += 1
+        self._recovery = "rotate" if self._recovery_stage % 2 == 1 else "backup"
+        self._phase_s = 0.0
+        self._backup_from = xy.copy()
+        self._since_progress_s = 0.0
+        self.recoveries += 1
+
+    def _end_recovery(self) -> None:
+        self._recovery = ""
+        self._since_progress_s = 0.0
+
+    def _recover(self, p0: np.ndarray, twist: Twist, waypoints: np.ndarray, goal: np.ndarray, costmap: Costmap,
+                 dt_s: float) -> tuple[Twist, np.ndarray, str]:
+        """One tick of the active recovery phase; may move on to the next phase or end the recovery.
+
+        Returns:
+            (command, (K, 3) world poses of the intended motion, the phase that produced the command or "" when
+            the recovery just ended and the robot brakes).
+        """
+        self._phase_s += dt_s
+        if self._recovery == "rotate":
+            cmd, traj = self._rotate_step(p0, twist, waypoints, goal, costmap, dt_s)
+            if cmd is not None:
+                return cmd, traj, "rotate"
+            self._recovery, self._phase_s, self._backup_from = "backup", 0.0, p0[:2].copy()
+            self._recovery_stage += 1
+        cmd, traj = self._backup_step(p0, twist, costmap, dt_s)
+        if cmd is not None:
+            return cmd, traj, "backup"
+        self._end_recovery()
+        return self._toward(twist, 0.0, 0.0, dt_s), p0[None, :], ""
+
+    def _target_heading(self, p0: np.ndarray, waypoints: np.ndarray, goal: np.ndarray) -> float:
+        """Bearing from the robot to the path point about a footprint length ahead (the goal when none)."""
+        d = np.hypot(*(waypoints - p0[:2]).T)
+        ahead = np.flatnonzero(d >= 0.5)
+        target = waypoints[ahead[0]] if len(ahead) else goal
+        return float(math.atan2(target[1] - p0[1], target[0] - p0[0]))
+
+    def _rotate_step(self, p0: np.ndarray, twist: Twist, waypoints: np.ndarray, goal: np.ndarray, costmap: Costmap,
+                     dt_s: float) -> tuple[Twist | None, np.ndarray]:
+        """Rotate in place toward the path; None when aligned, timed out or blocked both ways (phase over)."""
+        cfg = self.cfg
+        err = float(_wrap(self._target_heading(p0, waypoints, goal) - p0[2]))
+        if abs(err) <= cfg.recovery_heading_tolerance_rad or self._phase_s > cfg.recovery_rotate_max_s:
+            return None, p0[None, :]
+        for sweep in (err, err - math.copysign(2 * math.pi, err)):
+            # Rotations the whole remaining sweep would hit are no use; test the sweep at 0.05 rad steps.
+            n = max(2, math.ceil(abs(sweep) / 0.05))
+            poses = np.repeat(p0[None, :], n + 1, axis=0)
+            poses[:, 2] = p0[2] + np.linspace(0.0, sweep, n + 1)
+            collides = costmap.footprint_check(poses, self._unknown_cost)[1]
+            if collides[0] or not collides[1:].any():
+                # Slow down so the rotation can stop at the target heading at the angular deceleration limit.
+                speed = min(cfg.max_vel_theta, math.sqrt(2.0 * cfg.acc_lim_theta * abs(sweep)))
+                speed = max(speed, cfg.min_in_place_vel_theta)
+                return self._toward(twist, 0.0, math.copysign(speed, sweep), dt_s), poses
+        return None, p0[None, :]
+
+    def _backup_step(self, p0: np.ndarray, twist: Twist, costmap: Costmap,
+                     dt_s: float) -> tuple[Twist | None, np.ndarray]:
+        """Back up straight at `escape_vel`; None when done or blocked (the recovery ends)."""
+        cfg = self.cfg
+        start = self._backup_from if self._backup_from is not None else p0[:2]
+        remaining = cfg.recovery_backup_dist_m - float(np.hypot(*(p0[:2] - start)))
+        if remaining <= 0.0:
+            return None, p0[None, :]
+        # The stretch still to go plus the braking distance at escape speed must be clear.
+        reach = remaining + cfg.escape_vel ** 2 / (2.0 * self.brake_acc_mps2)
+        n = max(2, math.ceil(reach / 0.025))
+        s = -np.linspace(0.0, reach, n + 1)
+        poses = np.stack([p0[0] + s * math.cos(p0[2]), p0[1] + s * math.sin(p0[2]), np.full(n + 1, p0[2])], axis=1)
+        collides = costmap.footprint_check(poses, self._unknown_cost)[1]
+        if collides[1:].any() and not collides[0]:
+            log.info("dwa: backing up is blocked too")
+            return None, p0[None, :]
+        return self._toward(twist, cfg.escape_vel, 0.0, dt_s), poses
