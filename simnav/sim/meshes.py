@@ -448,6 +448,8 @@ class SolidIndex:
         pts = np.asarray(points_xy, dtype=float).reshape(-1, 2)
         circles, polys, _ = self._band(z_min, z_max)
         out = np.full(len(pts), np.inf)
+        # Bound the (points, polygons, vertices, 2) temporaries to about 16 MB.
+        chunk = int(max(64, min(chunk, 1_000_000 // max(1, polys.shape[0] * polys.shape[1]))))
         for s in range(0, len(pts), chunk):
             q = pts[s:s + chunk]
             best = np.full(len(q), np.inf)

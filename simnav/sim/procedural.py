@@ -60,9 +60,13 @@ class _Layout:
     def try_add(self, obstacle: ObstacleSpec, keep_clear_m: float = 0.0, force: bool = False) -> bool:
         """Add `obstacle` unless it blocks the route or comes within `keep_clear_m` of the start or goal."""
         solid = SolidIndex((obstacle,), {})
-        d = solid.distance_xy(self._cells, *_BAND)
+        # Only cells within the robot radius of the obstacle can change from free to blocked.
+        reach = ROBOT_RADIUS_M + _GRID_M
+        lo, hi = solid._aabbs[:, :2].min(0) - reach, solid._aabbs[:, 3:5].max(0) + reach
+        near_cells = np.nonzero(np.all((self._cells >= lo) & (self._cells <= hi), axis=1))[0]
+        clearance = self._clearance.copy()
+        clearance[near_cells] = np.minimum(clearance[near_cells], solid.distance_xy(self._cells[near_cells], *_BAND))
         near = solid.distance_xy(np.array([[self.start.x_m, self.start.y_m], self.goal]), *_BAND)
-        clearance = np.minimum(self._clearance, d)
         if not force and (near.min() < keep_clear_m + ROBOT_RADIUS_M or not self._connected(clearance)):
             return False
         self._clearance = clearance

@@ -144,16 +144,14 @@ def test_box_distance_matches_brute_force() -> None:
                           size_m=tuple(rng.uniform(0.2, 1.5, 3))) for i in range(8)]
     index = SolidIndex(tuple(boxes), {})
     q = rng.uniform(-4, 4, (300, 2))
-    # Brute force: densely sample each footprint rectangle and take the nearest sample.
-    samples = []
+    # Reference: the textbook rectangle distance in each box's own frame, |max(|local| - half, 0)|.
+    brute = np.full(len(q), np.inf)
     for b in boxes:
-        u, v = np.meshgrid(np.linspace(-0.5, 0.5, 120), np.linspace(-0.5, 0.5, 120))
-        local = np.column_stack([u.ravel() * b.size_m[0], v.ravel() * b.size_m[1]])
         c, s = math.cos(b.yaw_rad), math.sin(b.yaw_rad)
-        samples.append(local @ np.array([[c, s], [-s, c]]) + b.position_m[:2])
-    samples = np.concatenate(samples)
-    brute = np.linalg.norm(q[:, None] - samples[None], axis=2).min(1)
-    assert np.allclose(index.distance_xy(q), brute, atol=0.015)
+        local = (q - b.position_m[:2]) @ np.array([[c, -s], [s, c]])
+        excess = np.maximum(np.abs(local) - np.asarray(b.size_m[:2]) / 2, 0.0)
+        brute = np.minimum(brute, np.linalg.norm(excess, axis=1))
+    assert np.allclose(index.distance_xy(q), brute, atol=1e-9)
     inside3d = index.contains(np.column_stack([q, np.full(len(q), 0.4)]))
     assert ((index.distance_xy(q) == 0.0) == inside3d).mean() > 0.99
 
