@@ -193,3 +193,14 @@ def test_camera_eyes_outside_every_link(client):
     # The default eye height and reach: 0.30 m above the ground, 0.20 m ahead of the chassis centre.
     assert eyes[:, 2] == pytest.approx([0.30, 0.30]) and eyes[:, 0] == pytest.approx([0.20, 0.20])
     assert eyes[0, 1] - eyes[1, 1] == pytest.approx(camera.baseline_m)
+
+
+@pytest.mark.parametrize("pitch_rad", [0.0, 0.3])
+def test_camera_does_not_see_the_robot(client, pitch_rad):
+    robot = JackalRobot(client, RobotConfig(), RATE_HZ, Pose2D(0.5, -0.2, 0.4))
+    camera = CameraConfig(width_px=112, height_px=64, fx_px=47.0, fy_px=47.0).model()
+    rig = StereoRig(client, camera, CameraMountConfig(pitch_rad=pitch_rad))
+    frame = rig.render(robot.world_T_robot())
+    assert not np.any(frame.segmentation == robot.body_id)
+    # The ground is in view below the horizon (it is the only other body).
+    assert np.any(frame.segmentation[-1] >= 0)
