@@ -346,6 +346,12 @@ class SolidIndex:
         self._band_cache: dict[tuple[float, float], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._build_grid()
 
+    def bounds_xy(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi): the (2,) x, y corners of the box around every solid (m); inf/-inf when there is none."""
+        if len(self._aabbs) == 0:
+            return np.full(2, np.inf), np.full(2, -np.inf)
+        return self._aabbs[:, :2].min(0), self._aabbs[:, 3:5].max(0)
+
     # -- inside tests ---------------------------------------------------------------------------------------
 
     def _build_grid(self) -> None:

@@ -62,7 +62,8 @@ class _Layout:
         solid = SolidIndex((obstacle,), {})
         # Only cells within the robot radius of the obstacle can change from free to blocked.
         reach = ROBOT_RADIUS_M + _GRID_M
-        lo, hi = solid._aabbs[:, :2].min(0) - reach, solid._aabbs[:, 3:5].max(0) + reach
+        lo, hi = solid.bounds_xy()
+        lo, hi = lo - reach, hi + reach
         near_cells = np.nonzero(np.all((self._cells >= lo) & (self._cells <= hi), axis=1))[0]
         clearance = self._clearance.copy()
         clearance[near_cells] = np.minimum(clearance[near_cells], solid.distance_xy(self._cells[near_cells], *_BAND))
