@@ -57,9 +57,10 @@ class _Layout:
         a, b = labels.ravel()[self._index((self.start.x_m, self.start.y_m))], labels.ravel()[self._index(self.goal)]
         return bool(a and a == b)
 
-    def try_add(self, obstacle: ObstacleSpec, keep_clear_m: float = 0.0, force: bool = False) -> bool:
+    def try_add(self, obstacle: ObstacleSpec, keep_clear_m: float = 0.0, force: bool = False,
+                meshes: dict | None = None) -> bool:
         """Add `obstacle` unless it blocks the route or comes within `keep_clear_m` of the start or goal."""
-        solid = SolidIndex((obstacle,), {})
+        solid = SolidIndex((obstacle,), meshes or {})
         # Only cells within the robot radius of the obstacle can change from free to blocked.
         reach = ROBOT_RADIUS_M + _GRID_M
         lo, hi = solid.bounds_xy()
@@ -341,9 +342,9 @@ def is_reachable(spec: WorldSpec, robot_radius_m: float = ROBOT_RADIUS_M) -> boo
     be judged either way).
     """
     layout = _Layout(spec.name, spec.bounds_xy, spec.start, spec.goal_xy)
-    if spec.obstacles:
-        d = SolidIndex(spec.obstacles, _meshes_of(spec)).distance_xy(layout._cells, *_BAND)
-        layout._clearance = d
+    meshes = _meshes_of(spec)
+    for obstacle in spec.obstacles:
+        layout.try_add(obstacle, force=True, meshes=meshes)
     free = (layout._clearance > robot_radius_m).reshape(layout._shape)
     labels, _ = ndimage.label(free)
     flat = labels.ravel()
