@@ -12,10 +12,10 @@ TINY_H, TINY_W = 128, 160
 
 
 def tiny_config(**changes: object) -> StereoVoxelNetConfig:
-    """The sim preset at a 128x160 input (focal length scaled with the width), no channels_last."""
+    """The sim preset at a 128x160 input (focal length scaled with the width)."""
     sim = load_model_config("sim")
     fx = sim.fx_px * TINY_W / sim.input_width_px
-    base = dataclasses.replace(sim, input_height_px=TINY_H, input_width_px=TINY_W, fx_px=fx, channels_last=False)
+    base = dataclasses.replace(sim, input_height_px=TINY_H, input_width_px=TINY_W, fx_px=fx)
     return dataclasses.replace(base, **changes)
 
 

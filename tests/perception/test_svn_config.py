@@ -54,3 +54,14 @@ def test_bad_presets_and_values_raise_config_error(tmp_path):
         load_model_config(bad)
     with pytest.raises(ConfigError, match="unknown key"):
         load_model_config("sim", overrides=["max_disp=10"])
+
+
+def test_normalize_images_accepts_uint8_arrays():
+    import numpy as np
+
+    from simnav.perception.stereovoxelnet import normalize_images
+
+    img = np.full((4, 6, 3), 255, dtype=np.uint8)
+    x = normalize_images(img)
+    assert x.shape == (1, 3, 4, 6)
+    assert abs(float(x[0, 0, 0, 0]) - (1 - 0.485) / 0.229) < 1e-5

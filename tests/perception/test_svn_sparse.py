@@ -148,3 +148,18 @@ def test_sparse_network_with_ground_truth_masks_backpropagates():
     sink_total = MacSink()
     sink_total.macs.update(out.macs)
     assert sink_total.total == out.total_macs
+
+
+def test_optimize_for_inference_keeps_outputs_and_macs():
+    model = _network("dense")
+    randomise_batchnorm(model, seed=4)
+    left, right = images()
+    before = model.infer(left, right)
+    model.optimize_for_inference()
+    after = model.infer(left, right)
+    assert after.macs == before.macs
+    for a, b in zip(after.probabilities, before.probabilities, strict=True):
+        assert (a - b).abs().max().item() < 1e-5
+    model.train()
+    with pytest.raises(RuntimeError, match="cannot train"):
+        model(left, right)

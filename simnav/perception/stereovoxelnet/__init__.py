@@ -1,21 +1,30 @@
 """StereoVoxelNet (Li et al., IROS 2023): stereo pair -> octree occupancy voxels with early exit.
 
-Public interface: `StereoVoxelNetConfig`, `load_model_config`, `voxel_disparities`, `plane_disparities`,
-`StereoVoxelNet`, `NetworkOutput`, `build_model`, `normalize_images`, `save_checkpoint`, `load_checkpoint`,
-`CheckpointError`, `model_info`, `format_model_info`.
+Modules: `model_config` (StereoVoxelNetConfig, presets), `disparities` (D_vox), `blocks` (MobileStereoNet
+feature extractor), `cost_volume` (interlace voxel cost volume), `encoder`, `decoder` (octree decoder: straight,
+dense, sparse), `sparse_conv` (gather-GEMM sparse 3D convolutions), `network` (StereoVoxelNet, NetworkOutput),
+`macs` (executed-MAC counting), `checkpoint`, `model_info`.
 """
 
+from simnav.perception.stereovoxelnet.checkpoint import Checkpoint, CheckpointError, load_checkpoint, save_checkpoint
 from simnav.perception.stereovoxelnet.disparities import plane_disparities, voxel_disparities
 from simnav.perception.stereovoxelnet.model_config import StereoVoxelNetConfig, load_model_config
+from simnav.perception.stereovoxelnet.model_info import format_model_info, model_info
 from simnav.perception.stereovoxelnet.network import NetworkOutput, StereoVoxelNet, build_model, normalize_images
 
 __all__ = [
+    "Checkpoint",
+    "CheckpointError",
     "NetworkOutput",
     "StereoVoxelNet",
     "StereoVoxelNetConfig",
     "build_model",
+    "format_model_info",
+    "load_checkpoint",
     "load_model_config",
+    "model_info",
     "normalize_images",
     "plane_disparities",
+    "save_checkpoint",
     "voxel_disparities",
 ]

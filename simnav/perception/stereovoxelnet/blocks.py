@@ -146,3 +146,31 @@ class ChannelReduction(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(B, 160, h, w) -> (B, 32, h, w)."""
         return self.layers(x)
+
+
+def fuse_conv_bn(module: nn.Module) -> nn.Module:
+    """Fold every Conv2d directly followed by a BatchNorm2d inside an nn.Sequential into one biased Conv2d.
+
+    For inference only (eval-mode BN statistics are baked in; the module can no longer train). Works in place on
+    every nested Sequential and returns `module`. Numerically equal up to float rounding.
+    """
+    from torch.nn.utils.fusion import fuse_conv_bn_eval  # noqa: PLC0415 - inference-only utility
+
+    for name, child in module.named_children():
+        if isinstance(child, nn.Sequential):
+            layers = list(child)
+            fused: list[nn.Module] = []
+            i = 0
+            while i < len(layers):
+                layer = layers[i]
+                if (isinstance(layer, nn.Conv2d) and i + 1 < len(layers)
+                        and isinstance(layers[i + 1], nn.BatchNorm2d)):
+                    fused.append(fuse_conv_bn_eval(layer.eval(), layers[i + 1].eval()))
+                    i += 2
+                else:
+                    fused.append(fuse_conv_bn(layer))
+                    i += 1
+            setattr(module, name, nn.Sequential(*fused))
+        else:
+            fuse_conv_bn(child)
+    return module

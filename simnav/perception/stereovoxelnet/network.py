@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from simnav.perception.stereovoxelnet.blocks import ChannelReduction, FeatureExtractor, init_weights
+from simnav.perception.stereovoxelnet.blocks import ChannelReduction, FeatureExtractor, fuse_conv_bn, init_weights
 from simnav.perception.stereovoxelnet.cost_volume import InterlaceCostVolume
 from simnav.perception.stereovoxelnet.decoder import OctreeDecoder
 from simnav.perception.stereovoxelnet.disparities import plane_disparities
@@ -86,6 +86,7 @@ class StereoVoxelNet(nn.Module):
                 if isinstance(m, nn.Conv2d):
                     m.weight.data = m.weight.data.contiguous(memory_format=torch.channels_last)
         self._mac_hooks = MacHooks(self)
+        self.inference_optimized = False
 
     @property
     def decoder_mode(self) -> str:
@@ -97,6 +98,25 @@ class StereoVoxelNet(nn.Module):
         if (mode == "straight") != (self.decoder.mode == "straight"):
             raise ValueError(f"cannot switch a {self.decoder.mode} decoder to {mode}: the side heads differ")
         self.decoder.mode = mode
+
+    def optimize_for_inference(self) -> StereoVoxelNet:
+        """Switch to eval mode and fold the 2D BatchNorms into their convs (about 1.3x faster features).
+
+        In place and one-way: the folded model cannot train and its state_dict no longer loads into a fresh
+        network, so load checkpoints first, then call this. Outputs equal the unfolded model's up to rounding.
+        """
+        self.eval()
+        if not self.inference_optimized:
+            self._mac_hooks.remove()
+            fuse_conv_bn(self.features)
+            fuse_conv_bn(self.reduction)
+            if self.config.channels_last:
+                for m in self.modules():
+                    if isinstance(m, nn.Conv2d):
+                        m.weight.data = m.weight.data.contiguous(memory_format=torch.channels_last)
+            self._mac_hooks = MacHooks(self)
+            self.inference_optimized = True
+        return self
 
     def forward(self, left: torch.Tensor, right: torch.Tensor, max_level: int = 4,
                 masks: Sequence[torch.Tensor] | None = None) -> NetworkOutput:
@@ -113,6 +133,8 @@ class StereoVoxelNet(nn.Module):
             NetworkOutput with the probabilities of levels 1..max_level and the compute record.
         """
         cfg = self.config
+        if self.inference_optimized and self.training:
+            raise RuntimeError("this network was folded by optimize_for_inference() and cannot train")
         expected = (3, cfg.input_height_px, cfg.input_width_px)
         if tuple(left.shape[1:]) != expected or left.shape != right.shape:
             raise ValueError(f"expected left and right images of shape (B, {expected[0]}, {expected[1]}, "
@@ -140,7 +162,7 @@ class StereoVoxelNet(nn.Module):
                 latent = self.encoder(volume)
                 stage_ms["encoder"] = (time.perf_counter() - t0) * 1e3
             probs, active = self.decoder(latent, max_level, masks, sink, stage_ms)
-        return NetworkOutput(probs, dict(sink.macs), stage_ms, active, len(probs) if max_level else 0)
+        return NetworkOutput(probs, dict(sink.macs), stage_ms, active, len(probs))
 
     @torch.inference_mode()
     def infer(self, left: torch.Tensor, right: torch.Tensor, max_level: int = 4) -> NetworkOutput:

@@ -1,0 +1,90 @@
+"""StereoVoxelNet inference time per stage at a model preset: dense vs sparse decoder, eager vs BN-folded.
+
+Random weights; the sparse decoder is driven by ground-truth-like masks (a floor-standing box scene, surface voxels
+only) so that its active voxels are realistic. Runs are interleaved and the median is reported.
+
+    python benchmarks/network.py [--model sim] [--repeats 15] [--threads 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import platform
+import statistics
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from simnav.perception.stereovoxelnet import build_model, load_model_config
+from simnav.perception.stereovoxelnet.network import STAGES
+
+log = logging.getLogger("benchmarks.network")
+
+
+def box_scene_masks(seed: int = 0, boxes: int = 8) -> list[torch.Tensor]:
+    """Masks for levels 1..3 and the 64^3 grid of a few boxes on a floor (surface voxels only)."""
+    rng = np.random.default_rng(seed)
+    g = np.zeros((64, 64, 64), bool)
+    for _ in range(boxes):
+        x0, z0 = rng.integers(0, 56, 2)
+        w, d = rng.integers(3, 12, 2)
+        h = rng.integers(10, 50)
+        g[x0:x0 + w, 64 - h:64, z0:z0 + d] = True
+    inner = np.zeros_like(g)
+    inner[1:-1, 1:-1, 1:-1] = (g[1:-1, 1:-1, 1:-1] & g[:-2, 1:-1, 1:-1] & g[2:, 1:-1, 1:-1] & g[1:-1, :-2, 1:-1]
+                               & g[1:-1, 2:, 1:-1] & g[1:-1, 1:-1, :-2] & g[1:-1, 1:-1, 2:])
+    fine = torch.from_numpy(g & ~inner)[None]
+    return [F.max_pool3d(fine.float().unsqueeze(1), k).squeeze(1).bool() for k in (8, 4, 2)] + [fine]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--model", default="sim")
+    parser.add_argument("--repeats", type=int, default=15)
+    parser.add_argument("--threads", type=int, default=torch.get_num_threads())
+    args = parser.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    torch.set_num_threads(args.threads)
+    cfg = load_model_config(args.model)
+    masks = box_scene_masks()
+    occupancy = [float(m.float().mean()) for m in masks]
+    shape = (1, 3, cfg.input_height_px, cfg.input_width_px)
+    left, right = torch.randn(shape), torch.randn(shape)
+    variants = {}
+    for folded in (False, True):
+        model = build_model(cfg).eval()
+        if folded:
+            model.optimize_for_inference()
+        for mode in ("dense", "sparse"):
+            variants[(mode, folded)] = model
+    runs: dict[tuple[str, bool], list] = {k: [] for k in variants}
+    with torch.inference_mode():
+        for _ in range(2):  # warm-up
+            for (mode, _f), model in variants.items():
+                model.set_decoder_mode(mode)
+                model(left, right, masks=masks[:3] if mode == "sparse" else None)
+        for _ in range(args.repeats):
+            for key, model in variants.items():
+                model.set_decoder_mode(key[0])
+                runs[key].append(model(left, right, masks=masks[:3] if key[0] == "sparse" else None))
+    print(f"## StereoVoxelNet `{args.model}` at {shape[1]}x{shape[2]}x{shape[3]}, batch 1, {args.threads} threads, "
+          f"torch {torch.__version__}, {platform.processor() or platform.machine()}")
+    print(f"median of {args.repeats} interleaved runs (ms); sparse masks: occupancy per level "
+          + ", ".join(f"{o:.1%}" for o in occupancy) + "\n")
+    header = "| variant | " + " | ".join(STAGES) + " | total ms | executed GMACs |"
+    print(header)
+    print("|" + "---|" * (len(STAGES) + 3))
+    for (mode, folded), outs in runs.items():
+        cells = [f"{statistics.median(o.stage_ms.get(s, 0.0) for o in outs):.1f}" for s in STAGES]
+        total = statistics.median(o.total_ms for o in outs)
+        print(f"| {mode}{' + BN folded' if folded else ''} | " + " | ".join(cells)
+              + f" | {total:.1f} | {outs[0].total_macs / 1e9:.3f} |")
+    sparse = runs[("sparse", True)][0]
+    print(f"\nsparse active voxels per level: {sparse.active_voxels}; decoder MACs per level: "
+          + ", ".join(f"{k} {v / 1e6:.1f} M" for k, v in sparse.macs.items() if k.startswith("decoder")))
+
+
+if __name__ == "__main__":
+    main()
