@@ -59,6 +59,37 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def default_trial_dir(world: str, backend: str, seed: int) -> Path:
+    """results/trials/<world>_<backend>_seed<N>, with characters unsafe in folder names replaced."""
+    safe = "".join(c if c.isalnum() or c in "-_." else "-" for c in world.replace(":", "-"))
+    return Path("results") / "trials" / f"{safe}_{backend}_seed{seed}"
+
+
+def cmd_trial(args: argparse.Namespace) -> int:
+    """Run one closed-loop trial and print its summary."""
+    from simnav.trials.runner import run_trial
+
+    if args.perception:
+        args.overrides.append(f"perception.backend={args.perception}")
+    if args.early_exit:
+        args.overrides.append(f"early_exit.policy={args.early_exit}")
+    cfg = resolve_config(args)
+    out = Path(args.out) if args.out else default_trial_dir(args.world, cfg.perception.backend, cfg.seed)
+    result = run_trial(args.world, cfg, out, video=args.video)
+    m = result.metrics
+    perception = m["perception_ms"]
+    mean_ms = perception["mean"] if isinstance(perception, dict) else None
+    print(f"{m['world']}: {m['outcome']} after {m['sim_time_s']:.1f} s sim "
+          f"(path {m['path_length_m']:.1f} m, SPL {m['spl']:.2f}), {m['collisions']} collisions, "
+          f"min clearance {m['min_clearance_m']:.2f} m; perception {m['perception']} "
+          f"{mean_ms if mean_ms is None else round(mean_ms, 1)} ms/tick, "
+          f"{float(m['macs_per_tick']) / 1e9:.2f} GMAC/tick; real-time factor {m['real_time_factor']:.2f}")
+    if "barn_score" in m:
+        print(f"BARN score {m['barn_score']:.3f}")
+    print(f"outputs in {result.out_dir}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = argparse.ArgumentParser(prog="simnav", description=__doc__.splitlines()[0])
@@ -72,6 +103,15 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--pose", default=None, help="robot pose x,y[,yaw] in the world frame (default: start)")
     add_config_options(render)
     render.set_defaults(func=cmd_render)
+
+    trial = sub.add_parser("trial", help="run one closed-loop navigation trial (the main job)")
+    trial.add_argument("--world", default="office", help="world source (default: office)")
+    trial.add_argument("--perception", default=None, help="oracle | sgbm | stereovoxelnet")
+    trial.add_argument("--early-exit", default=None, help="paper | always-full | fixed | hysteresis")
+    trial.add_argument("--out", default=None, help="output folder (default: results/trials/<world>_<backend>_seed<N>)")
+    trial.add_argument("--video", action="store_true", help="also write trial.mp4")
+    add_config_options(trial)
+    trial.set_defaults(func=cmd_trial)
     return parser
 
 

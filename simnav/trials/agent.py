@@ -11,8 +11,6 @@ import importlib
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-import numpy as np
-
 from simnav.config import SimnavConfig
 from simnav.errors import ConfigError
 from simnav.types import ComputeRecord, Odometry, Pose2D, StereoFrame, Twist
@@ -28,7 +26,6 @@ class AgentStep:
         mapping_ms: wall time of the costmap update (ms).
         planner_ms: wall time of global + local planning (ms).
         recovery: whether a recovery behaviour produced the command.
-        costmap_rgb: optional (H, W, 3) uint8 picture of the agent's map, for videos.
         info: free-form diagnostics.
     """
 
@@ -37,7 +34,6 @@ class AgentStep:
     mapping_ms: float = 0.0
     planner_ms: float = 0.0
     recovery: bool = False
-    costmap_rgb: np.ndarray | None = None
     info: dict[str, Any] = field(default_factory=dict)
 
 
@@ -53,6 +49,8 @@ class Agent(Protocol):
     def act(self, frame: StereoFrame, odometry: Odometry) -> AgentStep:
         """The command for this tick, from the latest frame and odometry."""
         ...
+
+    # Optional: `costmap_image() -> (H, W, 3) uint8` is drawn into trial videos when an agent has it.
 
 
 def load_agent(name: str, cfg: SimnavConfig) -> Agent:

@@ -143,7 +143,8 @@ class _TrialLoop:
         self.writer.write(record)
         self.events_since_tick = []
         if self.video is not None:
-            self.video.add(frame.left_rgb, result.costmap_rgb, pose)
+            costmap_image = getattr(self.agent, "costmap_image", None)
+            self.video.add(frame.left_rgb, costmap_image() if callable(costmap_image) else None, pose)
         self.tick += 1
 
     def physics_step(self) -> str | None:
@@ -187,7 +188,7 @@ class _TrialLoop:
             if self.step >= self.next_tick_step:
                 self.control_tick()
                 if progress is not None:
-                    progress.update(round(self.now - progress.n, 1))
+                    progress.update(max(0, int(self.now) - progress.n))
             outcome = self.physics_step()
             if outcome is not None:
                 return outcome
@@ -230,8 +231,8 @@ def run_trial(world: str | WorldSpec, cfg: SimnavConfig, out_dir: Path | str, vi
         message = ""
         wall_start = time.perf_counter()
         timeout = loop.timeout
-        with tqdm(total=round(timeout, 1), unit="sim s", disable=not cfg.trial.progress, leave=False,
-                  desc=f"trial {spec.name}") as progress:
+        with tqdm(total=math.ceil(timeout), unit="sim s", disable=not cfg.trial.progress, leave=False,
+                  desc=f"trial {spec.name}", mininterval=1.0) as progress:
             try:
                 outcome = loop.run(progress)
             except Exception as exc:  # noqa: BLE001 - any failure inside the loop is the trial's outcome

@@ -1,0 +1,149 @@
+"""Closed-loop trials with real pybullet, at a small camera resolution."""
+
+import json
+import math
+
+import pytest
+from trial_worlds import FAST, open_world, wall_world
+
+from simnav.errors import ConfigError, PoseError
+from simnav.sim.world_spec import WorldSpec
+from simnav.trials.agent import AgentStep
+from simnav.trials.latency import CommandSchedule
+from simnav.trials.records import StepRecord, read_steps
+from simnav.trials.runner import run_trial
+from simnav.types import ComputeRecord, Twist
+
+
+class ConstantAgent:
+    """Commands one fixed twist on every tick; can be told to fail at a given tick."""
+
+    name = "constant"
+
+    def __init__(self, twist: Twist, fail_at_tick: int | None = None):
+        self.twist, self.fail_at_tick, self.ticks = twist, fail_at_tick, 0
+
+    def reset(self, start, goal_xy):
+        self.ticks = 0
+
+    def act(self, frame, odometry):
+        if self.fail_at_tick is not None and self.ticks == self.fail_at_tick:
+            raise RuntimeError("perception backend crashed")
+        self.ticks += 1
+        return AgentStep(twist=self.twist, perception=ComputeRecord(level=4))
+
+
+def test_command_schedule_releases_in_time_order():
+    schedule = CommandSchedule()
+    schedule.submit(0.3, Twist(1.0, 0.0))
+    schedule.submit(0.1, Twist(0.5, 0.0))
+    assert schedule.advance(0.05) == Twist()
+    assert schedule.advance(0.1) == Twist(0.5, 0.0)
+    assert schedule.advance(0.29) == Twist(0.5, 0.0)
+    assert schedule.advance(0.3) == Twist(1.0, 0.0)
+
+
+def test_driving_into_a_wall_records_the_collision_and_its_time(tmp_path, fast_config):
+    cfg = fast_config("trial.latency=none", "trial.end_on_collision=true")
+    result = run_trial(wall_world(wall_x_m=1.5), cfg, tmp_path / "t", agent=ConstantAgent(Twist(0.8, 0.0)))
+    m = result.metrics
+    assert m["outcome"] == "collision" and m["collisions"] == 1
+    event = m["collision_events"][0]
+    assert event["body"] == "wall"
+    # front of the robot (0.255 m ahead of its centre) reaches the wall 1.5 m away at 0.8 m/s after a short ramp
+    assert 1.2 / 0.8 < event["time_s"] < 1.5 / 0.8 + 0.6
+    rows = read_steps(tmp_path / "t" / "steps.csv")
+    assert list(rows[0]) == StepRecord.columns()
+    for name in ("metrics.json", "config.yaml", "trajectory.png", "compute.png"):
+        assert (tmp_path / "t" / name).is_file()
+
+
+def test_collisions_are_counted_when_the_trial_goes_on(tmp_path, fast_config):
+    cfg = fast_config("trial.latency=none", "trial.end_on_collision=false", "trial.stuck_time_s=3")
+    m = run_trial(wall_world(wall_x_m=1.0), cfg, tmp_path / "t", agent=ConstantAgent(Twist(0.5, 0.0))).metrics
+    assert m["outcome"] == "stuck"
+    assert m["collisions"] >= 1 and m["time_in_contact_s"] > 1.0
+    rows = read_steps(tmp_path / "t" / "steps.csv")
+    assert any(r["contact_bodies"] == "wall" for r in rows)
+
+
+def test_latency_delays_the_command_by_the_stated_time(tmp_path, fast_config):
+    delay = 0.35
+    cfg = fast_config("trial.latency=fixed", f"trial.latency_fixed_s={delay}", "trial.timeout_s=1.5")
+    run_trial(open_world(), cfg, tmp_path / "t", agent=ConstantAgent(Twist(0.5, 0.0)))
+    rows = read_steps(tmp_path / "t" / "steps.csv")
+    # the agent is busy for 0.35 s, so ticks fall every 0.4 s (every fourth 10 Hz tick)
+    times = [float(r["time_s"]) for r in rows]
+    assert times[:3] == pytest.approx([0.0, 0.4, 0.8])
+    assert all(float(r["latency_s"]) == pytest.approx(delay) for r in rows)
+    # nothing moves before the first command arrives at 0.35 s; after it, the robot accelerates
+    assert float(rows[1]["meas_v_mps"]) > 0.0
+    assert float(rows[1]["x_m"]) < 0.5 * (0.4 - delay) + 0.01
+
+
+def test_latency_none_moves_from_the_first_tick(tmp_path, fast_config):
+    cfg = fast_config("trial.latency=none", "trial.timeout_s=0.5")
+    run_trial(open_world(), cfg, tmp_path / "t", agent=ConstantAgent(Twist(0.5, 0.0)))
+    rows = read_steps(tmp_path / "t" / "steps.csv")
+    assert [float(r["time_s"]) for r in rows][:3] == pytest.approx([0.0, 0.1, 0.2])
+    assert float(rows[1]["meas_v_mps"]) > 0.3
+
+
+def test_an_exception_in_perception_ends_the_trial_as_error_with_logs_kept(tmp_path, fast_config):
+    cfg = fast_config("trial.latency=none")
+    result = run_trial(open_world(), cfg, tmp_path / "t", agent=ConstantAgent(Twist(0.2, 0.0), fail_at_tick=5))
+    assert result.metrics["outcome"] == "error"
+    assert "perception backend crashed" in result.metrics["message"]
+    assert len(read_steps(tmp_path / "t" / "steps.csv")) == 5
+    assert "RuntimeError" in (tmp_path / "t" / "error.txt").read_text()
+    assert json.loads((tmp_path / "t" / "metrics.json").read_text())["outcome"] == "error"
+
+
+WALL_CLOCK_COLUMNS = {"perception_ms", "mapping_ms", "planner_ms", "render_ms"}
+
+
+def test_same_seed_same_config_same_steps(tmp_path, fast_config):
+    cfg = fast_config("perception.backend=oracle", "trial.latency=none", "trial.timeout_s=3", "seed=3")
+    for run in ("a", "b"):
+        run_trial(open_world(), cfg, tmp_path / run)
+    a, b = read_steps(tmp_path / "a" / "steps.csv"), read_steps(tmp_path / "b" / "steps.csv")
+    assert len(a) == len(b) == 30
+    for row_a, row_b in zip(a, b, strict=True):
+        assert {k: v for k, v in row_a.items() if k not in WALL_CLOCK_COLUMNS} == \
+               {k: v for k, v in row_b.items() if k not in WALL_CLOCK_COLUMNS}
+    assert max(float(r["x_m"]) for r in a) > 0.5  # it did drive
+
+
+def test_oracle_agent_reaches_an_open_goal(tmp_path, fast_config):
+    cfg = fast_config("perception.backend=oracle", "trial.latency=none")
+    m = run_trial(open_world(goal_x_m=3.0), cfg, tmp_path / "t").metrics
+    assert m["outcome"] == "goal" and m["collisions"] == 0
+    assert 0.5 < m["spl"] <= 1.0
+    assert m["time_to_goal_s"] < 15
+
+
+@pytest.mark.parametrize("override, error", [
+    ("perception.backend=lidar", ConfigError),
+    ("early_exit.policy=random", ConfigError),
+    ("trial.agent=no_such_agent", ConfigError),
+    ("trial.control_rate_hz=7", ConfigError),
+])
+def test_bad_input_fails_before_anything_is_written(tmp_path, override, error):
+    from simnav.config import load_config
+
+    with pytest.raises(error):
+        cfg = load_config(overrides=FAST + [override])
+        run_trial(open_world(), cfg, tmp_path / "t")
+    assert not (tmp_path / "t").exists()
+
+
+def test_goal_inside_an_obstacle_or_outside_the_world_is_refused(tmp_path, fast_config):
+    world = wall_world()
+    inside = WorldSpec(**{**world.__dict__, "goal_xy": (2.1, 0.0)})
+    with pytest.raises(PoseError, match="inside an obstacle"):
+        run_trial(inside, fast_config(), tmp_path / "a", agent=ConstantAgent(Twist()))
+    outside = WorldSpec(**{**world.__dict__, "goal_xy": (50.0, 0.0)})
+    with pytest.raises(PoseError, match="outside"):
+        run_trial(outside, fast_config(), tmp_path / "b", agent=ConstantAgent(Twist()))
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+    assert math.isfinite(world.timeout_s)
