@@ -335,6 +335,8 @@ class DwaConfig:
     align_scale: float = spec(0.75, ge=0.0, le=100.0, doc="weight of the heading point's distance to the path")
     speed_scale: float = spec(0.1, ge=0.0, le=100.0, doc="weight of (max_vel_x - v) (per m/s)")
     heading_lookahead_m: float = spec(0.325, ge=0.0, le=5.0, doc="heading point ahead of the end pose (m)")
+    rotate_to_path_rad: float = spec(1.0, gt=0.0, le=3.2, doc="turn in place first when the path direction is "
+                                                             "farther off the heading than this (rad)")
     xy_goal_tolerance_m: float = spec(0.25, gt=0.0, le=10.0)
     reject_any_collision: bool = spec(True, doc="reject a rollout that collides anywhere within sim_time "
                                                 "(move_base); false keeps only the braking test (Fox et al.)")

@@ -306,7 +306,8 @@ class Costmap:
         self._state: np.ndarray | None = None
         self._distance: np.ndarray | None = None
         self._cost: np.ndarray | None = None
-        self._lookup: dict[int, np.ndarray] = {}
+        self._clearance_cost: np.ndarray | None = None
+        self._lookup: dict[tuple[str, int], np.ndarray] = {}
 
     @property
     def occupied(self) -> np.ndarray:
@@ -341,17 +342,36 @@ class Costmap:
             self._cost = cost
         return self._cost
 
-    def _lookup_grid(self, unknown_cost: int) -> np.ndarray:
-        """The cost grid with unknown replaced by `unknown_cost`, padded by one cell of `unknown_cost`.
+    @property
+    def clearance_cost(self) -> np.ndarray:
+        """(nx, ny) uint8 cost of a footprint *sample point* in each cell (not of the robot centre).
+
+        254 on obstacles, else `252 * exp(-cost_scaling_factor * d)` out to the inflation radius (d: distance to
+        the nearest obstacle), 255 where unknown.
+
+        `cost` is inflated for the robot centre (it already includes the inscribed radius); looking it up at
+        footprint points would count the robot's size twice, so every outline point within the inscribed radius
+        of an obstacle would read 253 and clearance could no longer be compared. This grid is the same inflation
+        with a zero radius, for the footprint samples.
+        """
+        if self._clearance_cost is None:
+            cfg = self.cfg
+            cost = inflate(self.distance_m, 0.0, cfg.inflation_radius_m, cfg.cost_scaling_factor)
+            cost[~self.known & (cost < COST_INSCRIBED)] = COST_UNKNOWN
+            self._clearance_cost = cost
+        return self._clearance_cost
+
+    def _lookup_grid(self, unknown_cost: int, kind: str = "cost") -> np.ndarray:
+        """A cost grid (`cost` or `clearance`) with unknown replaced by `unknown_cost`, padded by one cell of it.
 
         Out-of-map lookups clip onto the pad, so a single clip replaces a bounds test in the batched lookups.
         """
-        grid = self._lookup.get(unknown_cost)
+        grid = self._lookup.get((kind, unknown_cost))
         if grid is None:
             grid = np.full((self.shape[0] + 2, self.shape[1] + 2), unknown_cost, dtype=np.uint8)
-            cost = self.cost
+            cost = self.cost if kind == "cost" else self.clearance_cost
             grid[1:-1, 1:-1] = np.where(cost == COST_UNKNOWN, np.uint8(unknown_cost), cost)
-            self._lookup[unknown_cost] = grid
+            self._lookup[(kind, unknown_cost)] = grid
         return grid
 
     def _cells_f32(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -361,9 +381,9 @@ class Costmap:
         return ((np.asarray(x, dtype=np.float32) - ox) * inv + np.float32(1.0),
                 (np.asarray(y, dtype=np.float32) - oy) * inv + np.float32(1.0))
 
-    def _padded_lookup(self, cx: np.ndarray, cy: np.ndarray, unknown_cost: int) -> np.ndarray:
+    def _padded_lookup(self, cx: np.ndarray, cy: np.ndarray, unknown_cost: int, kind: str = "cost") -> np.ndarray:
         """Cost at float32 padded-grid cell coordinates; everything off the map lands on the pad."""
-        grid = self._lookup_grid(unknown_cost)
+        grid = self._lookup_grid(unknown_cost, kind)
         # Clipping in float first keeps the int conversion defined; truncation is floor on the non-negative range.
         np.clip(cx, 0.0, self.shape[0] + 1.5, out=cx)
         np.clip(cy, 0.0, self.shape[1] + 1.5, out=cy)
@@ -385,20 +405,25 @@ class Costmap:
         cx, cy = self._cells_f32(p[..., 0], p[..., 1])
         return self._padded_lookup(cx, cy, unknown_cost)
 
-    def footprint_check(self, poses: np.ndarray, unknown_cost: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    def footprint_check(self, poses: np.ndarray, unknown_cost: int = 0,
+                        inscribed_collides: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Footprint cost and collision at many poses in one vectorised lookup.
 
-        A pose collides when any footprint sample lies on a lethal cell, or its centre lies on an inscribed or
-        lethal cell (as base_local_planner's CostmapModel: the outline against lethal, the centre against
-        inscribed).
+        A pose collides when any footprint sample (outline, interior or centre) lies on a lethal cell: the padded
+        rectangle itself touches an obstacle. With `inscribed_collides` the centre on an inscribed cell collides
+        too (costmap_2d's circular-robot test); for a rectangle that is stricter than its geometry, because the
+        inflation counts from obstacle cell centres and adds a cell of quantisation, enough to close BARN's
+        narrowest gaps. The cost is the largest `clearance_cost` under the samples: how close the footprint
+        itself comes to an obstacle.
 
         Args:
             poses: (..., 3) world poses (x_m, y_m, yaw_rad), e.g. (N, T, 3) rollouts.
             unknown_cost: cost of unknown and out-of-map cells; 0 treats them as free, COST_LETHAL as obstacles
                 (COST_UNKNOWN keeps 255, which never counts as a collision).
+            inscribed_collides: also reject a centre on an inscribed cell.
 
         Returns:
-            ((...) uint8 max cost over the footprint samples and the centre, (...) bool collides).
+            ((...) uint8 max clearance cost over the footprint samples, (...) bool collides).
         """
         poses = np.asarray(poses, dtype=np.float64)
         cx, cy = self._cells_f32(poses[..., 0], poses[..., 1])
@@ -408,15 +433,18 @@ class Costmap:
         s = np.sin(poses[..., 2]).astype(np.float32)[..., None]
         px = cx[..., None] + c * fp[:, 0] - s * fp[:, 1]
         py = cy[..., None] + s * fp[:, 0] + c * fp[:, 1]
-        max_cost = self._padded_lookup(px, py, unknown_cost).max(axis=-1)
+        max_cost = self._padded_lookup(px, py, unknown_cost, "clearance").max(axis=-1)
         centre = self._padded_lookup(cx, cy, unknown_cost)
-        collides = (max_cost == COST_LETHAL) | (centre == COST_LETHAL) | (centre == COST_INSCRIBED)
-        return np.maximum(max_cost, centre), collides
+        collides = (max_cost == COST_LETHAL) | (centre == COST_LETHAL)
+        if inscribed_collides:
+            collides |= centre == COST_INSCRIBED
+        return max_cost, collides
 
     def footprint_cost(self, poses: np.ndarray, unknown_cost: int = 0) -> np.ndarray:
         """(...) uint8 max footprint cost at world poses (..., 3); see `footprint_check`."""
         return self.footprint_check(poses, unknown_cost)[0]
 
-    def footprint_collides(self, poses: np.ndarray, unknown_cost: int = 0) -> np.ndarray:
+    def footprint_collides(self, poses: np.ndarray, unknown_cost: int = 0,
+                           inscribed_collides: bool = False) -> np.ndarray:
         """(...) bool collision at world poses (..., 3); see `footprint_check`."""
-        return self.footprint_check(poses, unknown_cost)[1]
+        return self.footprint_check(poses, unknown_cost, inscribed_collides)[1]

@@ -201,6 +201,7 @@ class _Scored:
     trajectories: np.ndarray
     costs: np.ndarray
     n_admissible: int
+    best: int
 
 
 class DwaPlanner:
@@ -265,9 +266,11 @@ class DwaPlanner:
         self._track_progress(xy, dt_s)
 
         if not self._recovery:
+            heading_error = float(_wrap(self._target_heading(p0, waypoints, goal) - p0[2]))
             scored = self._score(p0, twist, waypoints, to_go, costmap, dt_s,
-                                 near_goal=to_go[0] < 2 * cfg.heading_lookahead_m)
-            best = int(np.argmin(scored.costs))
+                                 near_goal=to_go[0] < 2 * cfg.heading_lookahead_m,
+                                 rotate_first=abs(heading_error) > cfg.rotate_to_path_rad)
+            best = scored.best
             v, w = (float(c) for c in scored.samples[best])
             # Standing still is the best the window offers: nothing better will come by waiting.
             parked = v == 0.0 and w == 0.0 and abs(twist.v_mps) < 0.05 and abs(twist.w_radps) < 0.1
@@ -288,7 +291,7 @@ class DwaPlanner:
     # ------------------------------------------------------------------ scoring
 
     def _score(self, p0: np.ndarray, twist: Twist, waypoints: np.ndarray, to_go: np.ndarray, costmap: Costmap,
-               dt_s: float, near_goal: bool) -> _Scored:
+               dt_s: float, near_goal: bool, rotate_first: bool) -> _Scored:
         cfg = self.cfg
         samples = sample_velocities(dynamic_window(twist, dt_s, cfg), cfg)
         steps = rollout_steps(samples, cfg)
@@ -310,7 +313,27 @@ class DwaPlanner:
         cost = (cfg.pdist_scale * path_dist + align * d_front.min(axis=1) + cfg.gdist_scale * goal_dist
                 + cfg.occdist_scale * occ + cfg.speed_scale * (cfg.max_vel_x - samples[:, 0]))
         cost = np.where(admissible, cost, np.inf)
-        return _Scored(samples, traj, cost, int(admissible.sum()))
+        return _Scored(samples, traj, cost, int(admissible.sum()), self._select(samples, cost, rotate_first))
+
+    @staticmethod
+    def _select(samples: np.ndarray, cost: np.ndarray, rotate_first: bool) -> int:
+        """Index of the sample to drive: the cheapest admissible one of the first tier that has one.
+
+        Tiers: driving (v != 0), turning in place, stopping; turning in place comes first when the path lies far
+        off the heading. Turning in place and stopping never compete with driving on cost: beside obstacles every
+        moving rollout pays some footprint cost that a robot standing still does not, so they would always win
+        and the robot would never enter a narrow passage (move_base avoids the same trap with its oscillation
+        flags).
+        """
+        moving = samples[:, 0] != 0.0
+        in_place = ~moving & (samples[:, 1] != 0.0)
+        stop = ~moving & ~in_place
+        tiers = (in_place, moving, stop) if rotate_first else (moving, in_place, stop)
+        for tier in tiers:
+            masked = np.where(tier, cost, np.inf)
+            if np.isfinite(masked).any():
+                return int(np.argmin(masked))
+        return int(np.flatnonzero(stop)[0]) if stop.any() else 0
 
     def _admissible(self, samples: np.ndarray, traj: np.ndarray, collides: np.ndarray, costmap: Costmap) -> np.ndarray:
         """Which rollouts may be driven: collision rules plus the braking test.
