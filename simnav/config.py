@@ -129,14 +129,17 @@ class PhysicsConfig:
 class OccupancyConfig:
     """The camera-frame voxel ROI of ground truth and perception (see simnav.voxels for the convention).
 
-    Defaults are the paper's own-robot preset: 64^3 voxels of 0.1 m, x in [-3.2, 3.2), y in [-6.3, 0.1),
-    z in [0, 6.4) m.
+    Defaults: 64^3 voxels of 0.1 m, x in [-3.2, 3.2), y in [-6.2, 0.2), z in [0, 6.4) m. That is the paper's
+    own-robot grid shifted 0.1 m down for our camera 0.30 m above the ground: the lowest voxel row spans
+    0.10-0.20 m above the floor, so 10 cm obstacles are in the grid and the floor is not. The paper's own
+    preset (y in [-6.3, 0.1)) is configs/occupancy/paper-own-robot.yaml. It must match the network's
+    model config (configs/models/sim.yaml); checkpoints refuse another ROI.
     """
 
     n_voxels: int = spec(64, choices=(8, 16, 32, 64, 128))
     voxel_size_m: float = spec(0.1, gt=0.0, le=5.0)
     x_min_m: float = spec(-3.2)
-    y_min_m: float = spec(-6.3)
+    y_min_m: float = spec(-6.2)
     z_min_m: float = spec(0.0, ge=0.0)
 
     def grid(self) -> VoxelGridSpec:
