@@ -1,7 +1,8 @@
 """StereoVoxelNet inference time per stage at a model preset: dense vs sparse decoder, eager vs BN-folded.
 
 Random weights; the sparse decoder is driven by ground-truth-like masks (a floor-standing box scene, surface voxels
-only) so that its active voxels are realistic. Runs are interleaved and the median is reported.
+only) so that its active voxels are realistic. Runs are interleaved; per stage the minimum over the runs is
+reported (the least disturbed by other processes on a shared 2-core machine), and the total's median as well.
 
     python benchmarks/network.py [--model sim] [--repeats 15] [--threads 2]
 """
@@ -71,16 +72,16 @@ def main() -> None:
                 runs[key].append(model(left, right, masks=masks[:3] if key[0] == "sparse" else None))
     print(f"## StereoVoxelNet `{args.model}` at {shape[1]}x{shape[2]}x{shape[3]}, batch 1, {args.threads} threads, "
           f"torch {torch.__version__}, {platform.processor() or platform.machine()}")
-    print(f"median of {args.repeats} interleaved runs (ms); sparse masks: occupancy per level "
+    print(f"best of {args.repeats} interleaved runs per stage (ms); sparse masks: occupancy per level "
           + ", ".join(f"{o:.1%}" for o in occupancy) + "\n")
-    header = "| variant | " + " | ".join(STAGES) + " | total ms | executed GMACs |"
+    header = "| variant | " + " | ".join(STAGES) + " | sum of best | median total | executed GMACs |"
     print(header)
-    print("|" + "---|" * (len(STAGES) + 3))
+    print("|" + "---|" * (len(STAGES) + 4))
     for (mode, folded), outs in runs.items():
-        cells = [f"{statistics.median(o.stage_ms.get(s, 0.0) for o in outs):.1f}" for s in STAGES]
+        best = [min(o.stage_ms.get(s, 0.0) for o in outs) for s in STAGES]
         total = statistics.median(o.total_ms for o in outs)
-        print(f"| {mode}{' + BN folded' if folded else ''} | " + " | ".join(cells)
-              + f" | {total:.1f} | {outs[0].total_macs / 1e9:.3f} |")
+        print(f"| {mode}{' + BN folded' if folded else ''} | " + " | ".join(f"{b:.1f}" for b in best)
+              + f" | {sum(best):.1f} | {total:.1f} | {outs[0].total_macs / 1e9:.3f} |")
     sparse = runs[("sparse", True)][0]
     print(f"\nsparse active voxels per level: {sparse.active_voxels}; decoder MACs per level: "
           + ", ".join(f"{k} {v / 1e6:.1f} M" for k, v in sparse.macs.items() if k.startswith("decoder")))

@@ -2,10 +2,12 @@
 # baseline 0.12 m, camera 0.30 m above the ground, optical axis level.
 #
 # Input: the full 448x256 render, no resize (features 112x64, encoder flatten 256x2x4 = 2048, 3.7 M parameters).
-# On the 2 project cores (environment-facts.md, and benchmarks/network.py) this size is the largest that both
-# trains and runs at the 10 Hz control rate: about 1 training sample/s (10 epochs of 6000 samples ~16 h,
-# 3.5 GB at batch 2) and well under 100 ms per inference with channels_last and the sparse decoder, against
-# 0.45 samples/s and ~225 ms at 672x376 (which would also need a 1.5x upscaled render).
+# On the 2 project cores this size is the largest that both trains and runs at the 10 Hz control rate:
+# - inference (benchmarks/network.py, channels_last, BN folded, sparse decoder): about 85 ms best case per frame
+#   (features 60, cost volume 16, encoder 1.5, decoder 6 ms); the dense decoder adds about 25 ms;
+# - training: about 1.3 samples/s at batch 2 (1.5 s a step; environment-facts.md: 3.5 GB), i.e. about 13 h for
+#   10 epochs of 6000 samples, against 0.45 samples/s and ~225 ms inference at 672x376 (which would also need
+#   a 1.5x upscaled render) and 2-3x that at 880x400.
 input_height_px: 256
 input_width_px: 448
 fx_px: 188.0

@@ -180,6 +180,8 @@ class OctreeDecoder(nn.Module):
         probs = [p]
         active = [p.numel()]
         b = p.shape[0]
+        if max_level == 1:
+            return tuple(probs), tuple(active)
         # Level-1 mask: all of level 1 was computed, so every masked site has features.
         sv = SparseVoxels.from_dense(x, self._level_mask(p, 1, masks))
         for level in range(2, max_level + 1):
