@@ -1,4 +1,5 @@
 import dataclasses
+import json
 
 import pytest
 import torch
@@ -60,6 +61,7 @@ def test_paper_preset_reproduces_published_size_and_thop_macs():
     assert info["macs"]["total"] == pytest.approx(14.24e9, rel=0.03)
     assert info["d_vox"] == [4, 5, 6, 7, 8, 9, 11, 13, 16, 21, 30]
     assert set(info["macs"]["decoder_levels"]) == {"decoder_l1", "decoder_l2", "decoder_l3", "decoder_l4"}
+    json.dumps(info)  # JSON-friendly for `simnav model-info --json`
     text = format_model_info(info)
     assert "D_vox: [4, 5, 6, 7, 8, 9, 11, 13, 16, 21, 30]" in text and "5,403,731" in text
     straight = build_model(dataclasses.replace(cfg, decoder="straight"))

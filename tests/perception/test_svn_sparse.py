@@ -163,3 +163,18 @@ def test_optimize_for_inference_keeps_outputs_and_macs():
     model.train()
     with pytest.raises(RuntimeError, match="cannot train"):
         model(left, right)
+
+
+def test_sparse_macs_count_active_sites_times_gathered_taps():
+    dec = _decoder(2).eval()
+    masks = _surface_masks(1, seed=9)
+    sink = MacSink()
+    with torch.no_grad():
+        _, active = dec(torch.rand(1, 128), 4, masks, sink=sink)
+    n1, n2, n3 = (int(m.sum()) for m in masks)
+    # level l+1: transposed conv over the N_l parents (27 neighbour taps -> 8 children), 3x3x3 conv and 1x1 head
+    # at the 8 N_l children.
+    assert sink.macs["decoder_l2"] == n1 * 27 * 32 * 8 * 16 + 8 * n1 * (27 * 16 * 16 + 16)
+    assert sink.macs["decoder_l3"] == n2 * 27 * 16 * 8 * 8 + 8 * n2 * (27 * 8 * 8 + 8)
+    assert sink.macs["decoder_l4"] == n3 * 27 * 8 * 8 * 1
+    assert active == (512, 8 * n1, 8 * n2, 8 * n3)

@@ -40,7 +40,8 @@ class NetworkOutput:
     Attributes:
         probabilities: occupancy probability per decoded level, coarse to fine; level l is (B, g, g, g) with
             g = 8 * 2**(l-1), indexed [b, ix, iy, iz] (simnav.voxels). Sparse mode: 0 outside the active sites.
-        macs: executed MACs per stage (see `STAGES`; our convention, simnav...macs), only stages that ran.
+        macs: executed MACs per stage (see `STAGES`; convention in simnav.perception.stereovoxelnet.macs); a
+            stage that did not run is absent, a sparse level with an empty mask has 0.
         stage_ms: wall time per stage (ms).
         active_voxels: computed voxels per decoded level, summed over the batch.
         level: the finest decoded level.
