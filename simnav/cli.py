@@ -90,6 +90,17 @@ def cmd_trial(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_model_info(args: argparse.Namespace) -> int:
+    """Print a network preset's parameters, MACs per stage and level, and D_vox."""
+    import json
+
+    from simnav.perception.stereovoxelnet import format_model_info, load_model_config, model_info
+
+    info = model_info(load_model_config(args.model, args.overrides), use_thop=not args.no_thop)
+    print(json.dumps(info, indent=2) if args.json else format_model_info(info))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = argparse.ArgumentParser(prog="simnav", description=__doc__.splitlines()[0])
@@ -112,6 +123,14 @@ def build_parser() -> argparse.ArgumentParser:
     trial.add_argument("--video", action="store_true", help="also write trial.mp4")
     add_config_options(trial)
     trial.set_defaults(func=cmd_trial)
+
+    info = sub.add_parser("model-info", help="parameters, MACs per stage and level, and D_vox of a network preset")
+    info.add_argument("--model", default="sim", help="preset under configs/models/ or a YAML path (default: sim)")
+    info.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    info.add_argument("--no-thop", action="store_true", help="skip the independent thop count")
+    info.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                      help="override a model config field, e.g. --set cost_volume=full")
+    info.set_defaults(func=cmd_model_info)
     return parser
 
 

@@ -22,6 +22,6 @@ def make_perceiver(cfg: SimnavConfig) -> Perceiver:
         return OraclePerceiver(grid)
     if backend == "sgbm":
         return SgbmPerceiver(grid, cfg.perception.sgbm)
-    from simnav.perception.stereovoxelnet.perceiver import StereoVoxelNetPerceiver
+    from simnav.perception.network_backend import StereoVoxelNetPerceiver
 
     return StereoVoxelNetPerceiver.from_config(cfg)

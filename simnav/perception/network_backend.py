@@ -1,0 +1,87 @@
+"""The `stereovoxelnet` perception backend: the network behind the Perceiver interface."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from simnav.config import SimnavConfig
+from simnav.errors import ConfigError
+from simnav.perception.base import check_level
+from simnav.perception.stereovoxelnet import (
+    StereoVoxelNet,
+    StereoVoxelNetConfig,
+    load_checkpoint,
+    load_model_config,
+    normalize_images,
+)
+from simnav.resources import weights_dir
+from simnav.types import CameraModel, ComputeRecord, StereoFrame
+from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec
+
+#: The checkpoint `simnav trial` uses when none is configured.
+SHIPPED_CHECKPOINT = "stereovoxelnet-sim.pt"
+
+
+def shipped_checkpoint() -> Path:
+    """Path of the shipped checkpoint (it may not exist in a checkout that has not trained one)."""
+    return weights_dir() / SHIPPED_CHECKPOINT
+
+
+def check_geometry(model: StereoVoxelNetConfig, camera: CameraModel, grid: VoxelGridSpec) -> None:
+    """Refuse a network whose input size, camera or ROI differ from this run's rig and occupancy grid."""
+    problems = []
+    if (model.input_height_px, model.input_width_px) != (camera.height_px, camera.width_px):
+        problems.append(f"input {model.input_width_px}x{model.input_height_px} vs camera "
+                        f"{camera.width_px}x{camera.height_px}")
+    if not np.isclose(model.fx_px, camera.fx_px) or not np.isclose(model.baseline_m, camera.baseline_m):
+        problems.append(f"fx/baseline {model.fx_px:g}/{model.baseline_m:g} vs {camera.fx_px:g}/{camera.baseline_m:g}")
+    if model.grid() != grid:
+        problems.append(f"ROI {model.grid()} vs occupancy {grid}")
+    if problems:
+        raise ConfigError("stereovoxelnet does not fit this rig: " + "; ".join(problems)
+                          + " [network vs config]; use matching camera/occupancy settings or another checkpoint")
+
+
+class StereoVoxelNetPerceiver:
+    """Runs StereoVoxelNet on each frame, decoding only the levels the early-exit policy asks for."""
+
+    name = "stereovoxelnet"
+
+    def __init__(self, model: StereoVoxelNet, grid: VoxelGridSpec) -> None:
+        self.model = model.optimize_for_inference()
+        self.grid = grid
+
+    @classmethod
+    def from_config(cls, cfg: SimnavConfig) -> StereoVoxelNetPerceiver:
+        """Load the configured (or shipped) checkpoint for this run's camera and ROI.
+
+        Raises:
+            ConfigError / CheckpointError: no checkpoint, or one made for another rig.
+        """
+        torch.set_num_threads(cfg.perception.threads)
+        camera = cfg.camera.model()
+        grid = cfg.occupancy.grid()
+        path = Path(cfg.perception.checkpoint) if cfg.perception.checkpoint else shipped_checkpoint()
+        if not path.is_file():
+            raise ConfigError(f"perception.checkpoint: {path} not found; train one with `simnav train` "
+                              f"or pass --set perception.checkpoint=PATH")
+        expected = load_model_config(cfg.perception.model)
+        checkpoint = load_checkpoint(path, expected_camera=camera, expected_config=expected)
+        check_geometry(checkpoint.config, camera, grid)
+        return cls(checkpoint.model, grid)
+
+    def infer(self, frame: StereoFrame, max_level: int = NUM_LEVELS) -> tuple[OccupancyPyramid, ComputeRecord]:
+        """Occupancy of levels 1..max_level from the stereo pair."""
+        check_level(max_level)
+        t0 = time.perf_counter()
+        left, right = normalize_images(frame.left_rgb), normalize_images(frame.right_rgb)
+        prep_ms = (time.perf_counter() - t0) * 1e3
+        out = self.model.infer(left, right, max_level)
+        probabilities = tuple(p[0].numpy() for p in out.probabilities)
+        stage_ms = {"preprocess": prep_ms, **out.stage_ms}
+        record = ComputeRecord(stage_ms, out.total_macs, tuple(int(a) for a in out.active_voxels), out.level)
+        return OccupancyPyramid(self.grid, probabilities), record
