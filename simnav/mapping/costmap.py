@@ -384,12 +384,15 @@ class Costmap:
     def _padded_lookup(self, cx: np.ndarray, cy: np.ndarray, unknown_cost: int, kind: str = "cost") -> np.ndarray:
         """Cost at float32 padded-grid cell coordinates; everything off the map lands on the pad."""
         grid = self._lookup_grid(unknown_cost, kind)
+        shape = np.shape(cx)
+        cx = np.atleast_1d(np.asarray(cx, dtype=np.float32))
+        cy = np.atleast_1d(np.asarray(cy, dtype=np.float32))
         # Clipping in float first keeps the int conversion defined; truncation is floor on the non-negative range.
         np.clip(cx, 0.0, self.shape[0] + 1.5, out=cx)
         np.clip(cy, 0.0, self.shape[1] + 1.5, out=cy)
         flat = cx.astype(np.int32) * np.int32(self.shape[1] + 2)
         flat += cy.astype(np.int32)
-        return grid.ravel()[flat]
+        return grid.ravel()[flat].reshape(shape)
 
     def cost_at(self, points_xy: np.ndarray, unknown_cost: int = COST_UNKNOWN) -> np.ndarray:
         """Cost under world points.

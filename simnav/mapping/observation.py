@@ -18,9 +18,9 @@ from simnav.config import CostmapConfig
 from simnav.types import CameraModel
 from simnav.voxels import OccupancyPyramid, VoxelGridSpec
 
-# Heights sampled in the band when deciding whether a cell's column was in view. Four samples resolve a 0.4 m
-# band to about 0.13 m, finer than the coarsest voxels that matter.
-_BAND_SAMPLES = 4
+# Heights sampled in the band when deciding whether a cell's column was in view: six resolve a 0.4 m band to
+# 8 cm, finer than the voxels that matter.
+_BAND_SAMPLES = 6
 
 
 @dataclass(frozen=True)
@@ -105,10 +105,11 @@ class Observation:
     def observable(self, points_xy: np.ndarray) -> np.ndarray:
         """Whether the camera could see a cell's column this frame.
 
-        A column counts as seen when at least one height sample in the band lies inside both the voxel ROI (which
-        bounds lateral and depth extent) and the image frustum (the horizontal and vertical FOV from the
-        intrinsics, beyond the near plane). Close to the robot the band leaves the vertical FOV, so nothing there
-        is cleared.
+        A column counts as seen when every height sample of the band that the voxel ROI can hold (its vertical
+        extent; perception never reports the rest) lies inside the ROI's lateral and depth extent and inside the
+        image frustum (horizontal and vertical FOV from the intrinsics, beyond the near plane). Close to the
+        robot the bottom of the band leaves the vertical FOV, so a low obstacle there could be missed: nothing
+        there is cleared.
 
         Args:
             points_xy: (M, 2) world xy of cell centres (m).
@@ -125,14 +126,16 @@ class Observation:
         cam = (pts - self.cam_origin_world) @ self.cam_axes_world  # R^T (p - t), row-vector form
         x, y, z = cam[..., 0], cam[..., 1], cam[..., 2]
         lo, hi = self.spec.min_m, self.spec.max_m
-        in_roi = (x >= lo[0]) & (x < hi[0]) & (y >= lo[1]) & (y < hi[1]) & (z >= lo[2]) & (z < hi[2])
+        relevant = (y >= lo[1]) & (y < hi[1])
+        in_extent = (x >= lo[0]) & (x < hi[0]) & (z >= lo[2]) & (z < hi[2])
         c = self.camera
         in_front = z > c.near_m
         zs = np.where(in_front, z, 1.0)
         u = c.fx_px * x / zs + c.cx_px
         v = c.fy_px * y / zs + c.cy_px
         in_image = (u >= -0.5) & (u <= c.width_px - 0.5) & (v >= -0.5) & (v <= c.height_px - 0.5)
-        return np.any(in_roi & in_front & in_image, axis=1)
+        seen = in_extent & in_front & in_image
+        return relevant.any(axis=1) & np.all(seen | ~relevant, axis=1)
 
     def roi_bounds_xy(self) -> tuple[np.ndarray, np.ndarray]:
         """World xy bounding box of the voxel ROI (m): ((2,) lower, (2,) upper)."""
