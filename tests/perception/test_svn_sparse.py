@@ -178,3 +178,12 @@ def test_sparse_macs_count_active_sites_times_gathered_taps():
     assert sink.macs["decoder_l3"] == n2 * 27 * 16 * 8 * 8 + 8 * n2 * (27 * 8 * 8 + 8)
     assert sink.macs["decoder_l4"] == n3 * 27 * 8 * 8 * 1
     assert active == (512, 8 * n1, 8 * n2, 8 * n3)
+
+
+def test_network_output_converts_to_an_occupancy_pyramid():
+    model = _network("dense")
+    left, right = images()
+    out = model.infer(left, right, max_level=3)
+    pyr = out.pyramid(model.config.grid())
+    assert pyr.max_level == 3 and pyr.probability(3).shape == (32, 32, 32)
+    assert pyr.spec == model.config.grid()

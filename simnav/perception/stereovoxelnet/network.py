@@ -25,6 +25,7 @@ from simnav.perception.stereovoxelnet.disparities import plane_disparities
 from simnav.perception.stereovoxelnet.encoder import Encoder
 from simnav.perception.stereovoxelnet.macs import MacHooks, MacSink
 from simnav.perception.stereovoxelnet.model_config import StereoVoxelNetConfig
+from simnav.voxels import OccupancyPyramid, VoxelGridSpec
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -62,6 +63,10 @@ class NetworkOutput:
     def total_ms(self) -> float:
         """Sum of the stage times (ms)."""
         return float(sum(self.stage_ms.values()))
+
+    def pyramid(self, spec: VoxelGridSpec, index: int = 0) -> OccupancyPyramid:
+        """Batch element `index` as an OccupancyPyramid of float32 numpy grids (levels 1..level)."""
+        return OccupancyPyramid(spec, tuple(p[index].detach().float().cpu().numpy() for p in self.probabilities))
 
 
 class StereoVoxelNet(nn.Module):
