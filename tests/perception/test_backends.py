@@ -1,0 +1,52 @@
+"""Perception backends on real renders: the oracle is exact, SGBM is sensible on a textured scene."""
+
+import numpy as np
+import pytest
+
+from simnav.config import load_config
+from simnav.perception.factory import make_perceiver
+from simnav.perception.metrics import evaluate_pyramid
+from simnav.sim.occupancy import visible_occupancy
+from simnav.sim.scene import open_scene
+from simnav.types import Pose2D
+
+
+@pytest.fixture(scope="module")
+def frame_and_truth():
+    # A wall-bounded corridor with every surface richly textured (stereo's easy case), 1-6 m away.
+    cfg = load_config(overrides=["sensor.noise_std=1.0", "world.texture_strength=1.0"])
+    with open_scene("random:corridor:2", cfg) as scene:
+        frame = scene.render()
+    return cfg, frame, visible_occupancy(frame, cfg.occupancy.grid())
+
+
+def test_oracle_matches_visible_ground_truth_exactly(frame_and_truth):
+    cfg, frame, truth = frame_and_truth
+    pyramid, record = make_perceiver(load_config(overrides=["perception.backend=oracle"])).infer(frame, 4)
+    assert truth.binary(4).sum() > 100
+    for level in evaluate_pyramid(pyramid, truth):
+        assert level.iou == 1.0 and level.chamfer.value_m2 == 0.0
+    assert record.level == 4 and record.macs == 0 and len(record.active_voxels) == 4
+
+
+def test_oracle_early_exit_returns_only_the_asked_levels(frame_and_truth):
+    cfg, frame, _ = frame_and_truth
+    pyramid, record = make_perceiver(load_config(overrides=["perception.backend=oracle"])).infer(frame, 2)
+    assert pyramid.max_level == 2 and record.level == 2
+    assert [p.shape[0] for p in pyramid.probabilities] == [8, 16]
+    with pytest.raises(ValueError):
+        make_perceiver(cfg).infer(frame, 5)
+
+
+def test_sgbm_gives_sensible_occupancy_on_a_textured_scene(frame_and_truth):
+    cfg, frame, truth = frame_and_truth
+    pyramid, record = make_perceiver(load_config(overrides=["perception.backend=sgbm"])).infer(frame, 4)
+    metrics = evaluate_pyramid(pyramid, truth)
+    # At 64^3 one voxel is 10 cm while SGBM's depth error grows with z^2 (0.25 px is 0.3 m at 5 m), so surfaces
+    # smear over several voxels in depth; a broken matcher (wrong baseline sign, swapped eyes) scores near 0.
+    assert metrics[0].iou > 0.4
+    assert metrics[3].iou > 0.2
+    assert metrics[3].chamfer.defined and metrics[3].chamfer.value_m2 < 0.5
+    assert record.stage_ms["disparity"] > 0
+    # most occupied voxels SGBM reports are near true ones
+    assert np.isfinite(metrics[3].chamfer.value_m2)
