@@ -361,6 +361,78 @@ class DwaConfig:
 
 
 @dataclass(frozen=True)
+class DataConfig:
+    """Synthetic stereo dataset generation (`simnav gen-data`): world mix, pose sampling, domain randomisation.
+
+    Worlds are drawn per world index from the source weights (normalised; 0 turns a source off); each world gives
+    `samples_per_world` consecutive samples. The split is decided per world (its source string), so no world is in
+    two splits. Ranges are (low, high) and drawn uniformly per sample (sensor, camera jitter) or per world
+    (texture strength). `num_samples` is the dataset's size; growing it extends the dataset (same config).
+    """
+
+    num_samples: int = spec(8000, ge=1, doc="samples in the dataset")
+    samples_per_world: int = spec(16, ge=1, le=100000, doc="consecutive samples rendered in one built world")
+    weight_cluttered: float = spec(0.35, ge=0.0, doc="share of procedural random:cluttered worlds")
+    weight_corridor: float = spec(0.2, ge=0.0, doc="share of procedural random:corridor worlds")
+    weight_office: float = spec(0.2, ge=0.0, doc="share of procedural random:office worlds")
+    weight_mesh: float = spec(0.25, ge=0.0, doc="share of the shipped mesh worlds (mesh_worlds, uniformly)")
+    weight_barn: float = spec(0.0, ge=0.0, doc="share of BARN worlds (barn_worlds, uniformly)")
+    mesh_worlds: tuple[str, ...] = spec(("office", "warehouse", "yard"), doc="shipped world names")
+    barn_worlds: tuple[int, ...] = spec((), doc="BARN indices drawn from when weight_barn > 0")
+    val_fraction: float = spec(0.1, ge=0.0, le=1.0, doc="share of worlds (by a hash of their name) in val")
+    test_fraction: float = spec(0.1, ge=0.0, le=1.0, doc="share of worlds (by a hash of their name) in test")
+    train_worlds: tuple[str, ...] = spec(("office", "yard"), doc="world sources forced into the train split")
+    val_worlds: tuple[str, ...] = spec((), doc="world sources forced into the val split")
+    test_worlds: tuple[str, ...] = spec(("warehouse",), doc="world sources forced into the test split")
+    near_obstacle_prob: float = spec(0.8, ge=0.0, le=1.0, doc="share of poses with an obstacle near_min..max away")
+    near_min_m: float = spec(0.3, ge=0.0, doc="footprint clearance of a near pose, lower bound (m)")
+    near_max_m: float = spec(3.0, gt=0.0, doc="footprint clearance of a near pose, upper bound (m)")
+    face_obstacle_prob: float = spec(0.5, ge=0.0, le=1.0, doc="share of poses heading at the nearest obstacle")
+    face_jitter_rad: float = spec(0.35, ge=0.0, le=3.2, doc="std of the heading around the obstacle direction")
+    min_clearance_m: float = spec(0.05, ge=0.0, doc="least footprint clearance of any pose (m)")
+    texture_strength: tuple[float, float] = spec((0.15, 1.0), doc="per-world texture strength range (0..1)")
+    keep_texture_strength_prob: float = spec(0.25, ge=0.0, le=1.0, doc="share of worlds keeping their strengths")
+    randomize_textures_prob: float = spec(0.75, ge=0.0, le=1.0, doc="share of worlds with new patterns/colours")
+    randomize_lighting: bool = spec(True, doc="draw a new light per sample")
+    randomize_sensor: bool = spec(True, doc="draw the sensor model per sample from the ranges; else `sensor`")
+    noise_std: tuple[float, float] = spec((0.5, 4.0), doc="sensor.noise_std range (grey levels)")
+    shot_noise: tuple[float, float] = spec((0.0, 0.04), doc="sensor.shot_noise range")
+    exposure_mismatch: tuple[float, float] = spec((0.0, 0.06), doc="sensor.exposure_mismatch range")
+    brightness_offset_std: tuple[float, float] = spec((0.0, 4.0), doc="sensor.brightness_offset_std range")
+    blur_sigma_px: tuple[float, float] = spec((0.0, 0.8), doc="sensor.blur_sigma_px range (px)")
+    vignetting: tuple[float, float] = spec((0.0, 0.2), doc="sensor.vignetting range")
+    camera_height_jitter_m: float = spec(0.02, ge=0.0, le=0.2, doc="camera height drawn in mount.z_m +- this (m)")
+    camera_pitch_jitter_rad: float = spec(0.015, ge=0.0, le=0.3, doc="pitch drawn in mount.pitch_rad +- this")
+    geometry: bool = spec(False, doc="also store the geometry occupancy pyramid (slower: 27 probes per voxel)")
+    png_compression: int = spec(3, ge=0, le=9, doc="PNG zlib level: lower is faster, higher is smaller")
+
+    def __post_init__(self) -> None:
+        for name in ("texture_strength", "noise_std", "shot_noise", "exposure_mismatch", "brightness_offset_std",
+                     "blur_sigma_px", "vignetting"):
+            lo, hi = getattr(self, name)
+            if not 0.0 <= lo <= hi:
+                raise ValueError(f"{name}: expected 0 <= low <= high, got [{lo}, {hi}]")
+        if self.texture_strength[1] > 1.0:
+            raise ValueError(f"texture_strength: must lie in 0..1, got {list(self.texture_strength)}")
+        if self.near_min_m > self.near_max_m:
+            raise ValueError(f"near_min_m ({self.near_min_m}) exceeds near_max_m ({self.near_max_m})")
+        if self.val_fraction + self.test_fraction > 1.0:
+            raise ValueError("val_fraction + test_fraction must not exceed 1")
+        weights = (self.weight_cluttered, self.weight_corridor, self.weight_office, self.weight_mesh,
+                   self.weight_barn)
+        if sum(weights) <= 0:
+            raise ValueError("every world source weight is 0; give at least one a positive weight")
+        if self.weight_mesh > 0 and not self.mesh_worlds:
+            raise ValueError("weight_mesh > 0 needs at least one name in mesh_worlds")
+        if self.weight_barn > 0 and not self.barn_worlds:
+            raise ValueError("weight_barn > 0 needs at least one BARN index in barn_worlds")
+        named = [set(self.train_worlds), set(self.val_worlds), set(self.test_worlds)]
+        shared = (named[0] & named[1]) | (named[0] & named[2]) | (named[1] & named[2])
+        if shared:
+            raise ValueError(f"world(s) {', '.join(sorted(shared))} forced into two splits")
+
+
+@dataclass(frozen=True)
 class SimnavConfig:
     """Everything one run needs. Later components add their sections here."""
 
@@ -378,6 +450,7 @@ class SimnavConfig:
     global_planner: GlobalPlannerConfig = field(default_factory=GlobalPlannerConfig)
     dwa: DwaConfig = field(default_factory=DwaConfig)
     trial: TrialConfig = field(default_factory=TrialConfig)
+    data: DataConfig = field(default_factory=DataConfig)
 
 
 # ---------------------------------------------------------------------------------------------------------------
