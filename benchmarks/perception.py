@@ -1,0 +1,117 @@
+"""Perception cost per backend and octree level at the sim preset: prints markdown tables.
+
+For each backend (oracle, sgbm, stereovoxelnet with the dense and the sparse decoder) and each max level it
+renders frames along a drive through a world and times `Perceiver.infer`: median wall ms and the executed MACs.
+The network's ms are also given as a multiple of the SGBM pipeline's ms measured in the same run. Then the
+decoder alone, dense against sparse, and the peak resident memory of the process.
+
+The network runs with the shipped checkpoint when one exists (its weights decide the sparse decoder's
+occupancy, hence its cost), else with random weights (stated in the output).
+
+    python benchmarks/perception.py            # 12 frames per configuration
+    python benchmarks/perception.py --quick    # 4 frames
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import machine, markdown_table, median_ms  # noqa: E402
+
+from simnav.config import load_config  # noqa: E402
+from simnav.perception.network_backend import StereoVoxelNetPerceiver, shipped_checkpoint  # noqa: E402
+from simnav.perception.oracle import OraclePerceiver  # noqa: E402
+from simnav.perception.sgbm import SgbmPerceiver  # noqa: E402
+from simnav.perception.stereovoxelnet import build_model, load_checkpoint, load_model_config  # noqa: E402
+from simnav.sim.scene import open_scene  # noqa: E402
+from simnav.types import Pose2D  # noqa: E402
+
+
+def frames_along_a_drive(world: str, n: int) -> list:
+    """Render `n` frames from poses spread between the world's start and goal."""
+    cfg = load_config()
+    frames = []
+    with open_scene(world, cfg) as scene:
+        spec = scene.world.spec
+        start, goal = np.array([spec.start.x_m, spec.start.y_m]), np.array(spec.goal_xy)
+        for t in np.linspace(0.0, 0.35, n):
+            xy = start + t * (goal - start)
+            yaw = float(np.arctan2(*(goal - start)[::-1]))
+            scene.robot.reset(Pose2D(float(xy[0]), float(xy[1]), yaw))
+            frames.append(scene.render())
+    return frames
+
+
+def network(decoder: str, cfg) -> tuple[StereoVoxelNetPerceiver, str]:
+    model_cfg = load_model_config("sim", [f"decoder={decoder}"])
+    path = shipped_checkpoint()
+    if path.is_file():
+        model = load_checkpoint(path, cfg.camera.model(), model_cfg).model
+        weights = f"shipped checkpoint {path.name}"
+    else:
+        model = build_model(model_cfg)
+        weights = "random weights (no shipped checkpoint yet)"
+    return StereoVoxelNetPerceiver(model, cfg.occupancy.grid()), weights
+
+
+def time_backend(perceiver, frames, level: int) -> tuple[float, float, list[float]]:
+    perceiver.infer(frames[0], level)  # warm-up: first calls allocate and pick kernels
+    times, macs, decoder_ms = [], [], []
+    for frame in frames:
+        t0 = time.perf_counter()
+        _, record = perceiver.infer(frame, level)
+        times.append(time.perf_counter() - t0)
+        macs.append(record.macs)
+        decoder_ms.append(sum(v for k, v in record.stage_ms.items() if k.startswith("decoder")))
+    return median_ms(times), float(np.mean(macs)), decoder_ms
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--world", default="random:cluttered:1")
+    args = parser.parse_args()
+    n = 4 if args.quick else 12
+    cfg = load_config()
+    torch.set_num_threads(cfg.perception.threads)
+    frames = frames_along_a_drive(args.world, n)
+    grid = cfg.occupancy.grid()
+    backends = {"oracle": OraclePerceiver(grid), "sgbm": SgbmPerceiver(grid, cfg.perception.sgbm)}
+    dense, weights = network("dense", cfg)
+    sparse, _ = network("sparse", cfg)
+    backends["stereovoxelnet (dense)"] = dense
+    backends["stereovoxelnet (sparse)"] = sparse
+
+    rows, decoder_rows = [], []
+    sgbm_ms = {}
+    for name, perceiver in backends.items():
+        for level in (1, 2, 3, 4):
+            ms, macs, decoder_ms = time_backend(perceiver, frames, level)
+            if name == "sgbm":
+                sgbm_ms[level] = ms
+            ratio = f"{ms / sgbm_ms[level]:.2f}x" if name.startswith("stereo") else ""
+            rows.append((name, level, f"{ms:.1f}", f"{macs / 1e9:.3f}", ratio))
+            if name.startswith("stereo"):
+                decoder_rows.append((name, level, f"{statistics.median(decoder_ms):.2f}"))
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+    print(f"machine: {machine()}")
+    print(f"camera {cfg.camera.width_px}x{cfg.camera.height_px}, ROI {grid.n_voxels}^3 x {grid.voxel_size_m} m, "
+          f"world {args.world}, {n} frames per row; network: {weights}\n")
+    print(markdown_table(("backend", "max level", "median ms", "GMACs", "network / SGBM ms"), rows))
+    print()
+    print(markdown_table(("decoder", "max level", "decoder median ms"), decoder_rows))
+    print(f"\npeak resident memory of this process: {peak_mb:.0f} MB")
+
+
+if __name__ == "__main__":
+    main()
