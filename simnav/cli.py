@@ -101,6 +101,29 @@ def cmd_model_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_gen_data(args: argparse.Namespace) -> int:
+    """Generate (or resume, or verify) a synthetic stereo dataset."""
+    from simnav.data import generate_dataset, verify_dataset
+
+    if args.verify:
+        report = verify_dataset(Path(args.out))
+        print(f"{report.out_dir}: OK, {report.num_samples} samples, {report.num_files} files match the manifest "
+              f"(" + ", ".join(f"{k} {v}" for k, v in report.splits.items()) + ")")
+        return 0
+    if not args.config:
+        from simnav.resources import configs_dir
+
+        args.config = [str(configs_dir() / "data" / "sim.yaml")]
+    if args.num is not None:
+        args.overrides.append(f"data.num_samples={args.num}")
+    cfg = resolve_config(args)
+    result = generate_dataset(cfg, Path(args.out), workers=args.workers, progress=not args.no_progress)
+    print(f"{result.out_dir}: {result.num_samples} samples (" + ", ".join(f"{k} {v}" for k, v in
+          result.splits.items()) + f"); rendered {result.generated} now at {result.samples_per_s:.2f} samples/s, "
+          f"{result.already_done} were already done")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = argparse.ArgumentParser(prog="simnav", description=__doc__.splitlines()[0])
@@ -131,6 +154,15 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
                       help="override a model config field, e.g. --set cost_volume=full")
     info.set_defaults(func=cmd_model_info)
+
+    gen = sub.add_parser("gen-data", help="generate a synthetic stereo dataset with occupancy ground truth")
+    gen.add_argument("--out", required=True, help="dataset folder (new, or one to resume / extend / verify)")
+    gen.add_argument("--num", type=int, default=None, help="number of samples (default: data.num_samples)")
+    gen.add_argument("--workers", type=int, default=1, help="worker processes (default: 1)")
+    gen.add_argument("--verify", action="store_true", help="check every file of --out against its manifest")
+    gen.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_config_options(gen)
+    gen.set_defaults(func=cmd_gen_data)
     return parser
 
 

@@ -1,0 +1,17 @@
+# The training set of the shipped `sim` StereoVoxelNet (configs/models/sim.yaml): the default ZED2-like rig
+# (448x256 px, fx = fy = 188 px, baseline 0.12 m, 0.30 m above the ground) and the default 64^3 ROI of 0.1 m
+# (x in [-3.2, 3.2), y in [-6.2, 0.2), z in [0, 6.4) m, left camera optical frame).
+#
+# Worlds: procedural cluttered / corridor / office worlds with fresh seeds, plus the shipped office and yard
+# (train) and warehouse (held out: test). Procedural worlds are split by a hash of their name: about 10% val,
+# 10% test. Per world: texture strength (or the world's own) and new texture patterns; per sample: pose (80%
+# with an obstacle 0.3-3 m from the footprint, half of them heading at it), light, sensor model within ZED2-like
+# ranges, camera height +-2 cm and pitch +-0.86 degrees.
+#
+# Size: measured at about 9 samples/s with 2 workers on the project's 2 cores (benchmarks/datagen.py), so
+# 36000 samples take about 1.1 h. Run:
+#   simnav gen-data --config configs/data/sim.yaml --out /work/data/sim --workers 2
+seed: 0
+data:
+  num_samples: 36000
+  samples_per_world: 24
