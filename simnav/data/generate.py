@@ -347,7 +347,16 @@ def _run_inline(cfg: SimnavConfig, root: Path, tasks: list[tuple[int, list[int]]
                 fail_at: int | None) -> Iterator[SampleRecord]:
     with _single_threaded():
         for world_index, indices in tasks:
-            yield from _world_records(cfg, root, world_index, indices, fail_at)
+            try:
+                yield from _world_records(cfg, root, world_index, indices, fail_at)
+            except Exception as exc:
+                raise _world_failure(cfg, world_index, f"{exc.__class__.__name__}: {exc}") from exc
+
+
+def _world_failure(cfg: SimnavConfig, world_index: int, text: str) -> DatasetError:
+    plan = plan_world(cfg.seed, world_index, cfg.data)
+    return DatasetError(f"world {world_index} ({plan.source}) failed: {text}; the samples recorded so far are "
+                        "kept: rerun the same command to resume")
 
 
 def _run_pool(cfg: SimnavConfig, root: Path, tasks: list[tuple[int, list[int]]], workers: int,
@@ -379,11 +388,9 @@ def _run_pool(cfg: SimnavConfig, root: Path, tasks: list[tuple[int, list[int]]],
                 continue
             if message[0] == "error":
                 _, world_index, text, user_error, tb = message
-                log.debug("worker traceback:\n%s", tb)
-                plan = plan_world(cfg.seed, world_index, cfg.data)
-                raise DatasetError(f"world {world_index} ({plan.source}) failed: {text}; the samples recorded so "
-                                   "far are kept: rerun the same command to resume"
-                                   + ("" if user_error else " (see --verbose for the traceback)"))
+                if not user_error:
+                    log.error("worker traceback:\n%s", tb)
+                raise _world_failure(cfg, world_index, text)
             received += 1
             yield message[1]
     finally:
