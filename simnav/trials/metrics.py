@@ -93,6 +93,7 @@ def trial_metrics(records: Sequence[StepRecord], summary: TrialSummary) -> dict[
         "planner_ms": _stats([r.planner_ms for r in records]),
         "mapping_ms": _stats([r.mapping_ms for r in records]),
         "render_ms": _stats([r.render_ms for r in records]),
+        "physics_ms_per_tick": _stats([r.physics_ms for r in records]),
         "latency_s": _stats([r.latency_s for r in records]),
         "wall_time_s": summary.wall_time_s,
         "real_time_factor": summary.sim_time_s / summary.wall_time_s if summary.wall_time_s > 0 else None,

@@ -14,7 +14,8 @@ class StepRecord:
     """What happened in one control tick.
 
     Poses are in the world frame (m, rad); velocities in the robot frame (m/s, rad/s); times are simulated
-    seconds except the `*_ms` fields, which are wall milliseconds on the machine that ran the trial.
+    seconds except the `*_ms` fields, which are wall milliseconds on the machine that ran the trial
+    (`physics_ms` covers the physics steps since the previous logged tick).
     """
 
     tick: int
@@ -38,6 +39,7 @@ class StepRecord:
     mapping_ms: float
     planner_ms: float
     render_ms: float
+    physics_ms: float
     latency_s: float
     recovery: bool
 

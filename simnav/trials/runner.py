@@ -94,6 +94,7 @@ class _TrialLoop:
         self.next_tick_step = 0
         self.tick = 0
         self.time_in_contact = 0.0
+        self.physics_s_since_tick = 0.0
         self.path_length = 0.0
         self.start = scene.robot.odometry(0.0).pose
         self.last_xy = np.array([self.start.x_m, self.start.y_m])
@@ -137,8 +138,9 @@ class _TrialLoop:
             level=result.perception.level, perception_ms=result.perception.total_ms,
             macs=int(result.perception.macs),
             active_voxels=";".join(str(v) for v in result.perception.active_voxels),
-            mapping_ms=result.mapping_ms, planner_ms=result.planner_ms, render_ms=render_ms, latency_s=delay,
-            recovery=result.recovery)
+            mapping_ms=result.mapping_ms, planner_ms=result.planner_ms, render_ms=render_ms,
+            physics_ms=self.physics_s_since_tick * 1e3, latency_s=delay, recovery=result.recovery)
+        self.physics_s_since_tick = 0.0
         self.records.append(record)
         self.writer.write(record)
         self.events_since_tick = []
@@ -150,9 +152,11 @@ class _TrialLoop:
     def physics_step(self) -> str | None:
         """Advance physics by one step; return an outcome when the trial ends here."""
         scene = self.scene
+        t0 = time.perf_counter()
         scene.robot.set_command(self.schedule.advance(self.now))
         scene.robot.apply_control()
         p.stepSimulation(physicsClientId=scene.client)
+        self.physics_s_since_tick += time.perf_counter() - t0
         self.step += 1
         now = self.now
         new_events = scene.collisions.update(now)

@@ -99,7 +99,7 @@ def test_an_exception_in_perception_ends_the_trial_as_error_with_logs_kept(tmp_p
     assert json.loads((tmp_path / "t" / "metrics.json").read_text())["outcome"] == "error"
 
 
-WALL_CLOCK_COLUMNS = {"perception_ms", "mapping_ms", "planner_ms", "render_ms"}
+WALL_CLOCK_COLUMNS = {"perception_ms", "mapping_ms", "planner_ms", "render_ms", "physics_ms"}
 
 
 def test_same_seed_same_config_same_steps(tmp_path, fast_config):
