@@ -44,7 +44,7 @@ def main() -> None:
             try:
                 result = run_trial(args.world, cfg, Path(tmp) / backend)
             except SimnavError as exc:
-                rows.append((backend, f"skipped: {exc}", "", "", "", "", "", "", ""))
+                rows.append((backend, f"skipped: {exc}", *[""] * 8))
                 continue
             steps = read_steps(Path(tmp) / backend / "steps.csv")
             medians = [statistics.median(float(r[c]) for r in steps) for c in COMPONENTS]
