@@ -21,7 +21,7 @@ from simnav.perception.factory import make_perceiver
 from simnav.planning.dwa import DwaPlanner
 from simnav.planning.global_planner import GlobalPlanner
 from simnav.trials.agent import AgentStep
-from simnav.types import Odometry, Pose2D, StereoFrame
+from simnav.types import ComputeRecord, Odometry, Pose2D, StereoFrame
 
 
 class StereoDwaAgent:
@@ -56,16 +56,21 @@ class StereoDwaAgent:
         """Perceive, map, plan; choose the next tick's octree level."""
         if self.local_map is None or self.global_map is None:
             raise RuntimeError("call reset(start, goal) before act()")
-        pyramid, record = self.perceiver.infer(frame, self.level)
-        self.level = self.policy.next_level(pyramid, record.level, odometry.twist.v_mps)
         pose = odometry.pose
         robot_xy = np.array([pose.x_m, pose.y_m])
-
-        t0 = time.perf_counter()
-        observation = Observation.from_occupancy(pyramid, frame.world_T_cam, frame.camera, self.cfg.costmap)
-        self.local_map.integrate(observation, robot_xy)
-        self.global_map.integrate(observation)
-        mapping_ms = (time.perf_counter() - t0) * 1e3
+        mapping_ms = 0.0
+        if self.level == 0:  # the early-exit policy skips this perception tick: plan on the current map
+            record = ComputeRecord(level=0)
+            self.level = self.policy.next_level(None, 0, odometry.twist.v_mps)
+            self.local_map.recenter(robot_xy)
+        else:
+            pyramid, record = self.perceiver.infer(frame, self.level)
+            self.level = self.policy.next_level(pyramid, record.level, odometry.twist.v_mps)
+            t0 = time.perf_counter()
+            observation = Observation.from_occupancy(pyramid, frame.world_T_cam, frame.camera, self.cfg.costmap)
+            self.local_map.integrate(observation, robot_xy)
+            self.global_map.integrate(observation)
+            mapping_ms = (time.perf_counter() - t0) * 1e3
 
         t1 = time.perf_counter()
         plan = self.global_planner.update(robot_xy, self.goal, self.global_map, odometry.time_s,

@@ -219,6 +219,8 @@ class EarlyExitConfig:
     clear_ticks_to_coarsen: int = spec(3, ge=1, le=100, doc="hysteresis: clear ticks in a row before going coarser")
     lookahead_s: float = spec(1.5, ge=0.0, le=20.0, doc="hysteresis: region depth grows by speed x this (s)")
     min_lookahead_m: float = spec(1.5, gt=0.0, doc="hysteresis: region depth at standstill (m)")
+    skip_ticks_when_clear: int = spec(0, ge=0, le=50, doc="hysteresis: perception ticks skipped (the map and "
+                                      "planner run on) once the region has stayed clear at min_level; 0 never")
 
     def __post_init__(self) -> None:
         if self.min_level > self.max_level:

@@ -1,7 +1,8 @@
 """Early-exit policies: choose the next tick's octree level from what this tick saw.
 
-Levels: 1 = coarsest (8^3) ... 4 = finest (64^3). A policy is a small object with its parameters from
-`EarlyExitConfig`; `next_level` is called once per perception tick with the pyramid just decoded.
+Levels: 1 = coarsest (8^3) ... 4 = finest (64^3); level 0 means "skip perception on the next tick" (the agent
+keeps its map and plans on). A policy is a small object with its parameters from `EarlyExitConfig`;
+`next_level` is called once per control tick with the pyramid just decoded, or None on a skipped tick.
 """
 
 from __future__ import annotations
@@ -55,8 +56,14 @@ class EarlyExitPolicy(Protocol):
         """Forget history; return the level of the first tick."""
         ...
 
-    def next_level(self, pyramid: OccupancyPyramid, level: int, speed_mps: float = 0.0) -> int:
-        """The level for the next tick, given this tick's pyramid decoded to `level` and the robot's speed."""
+    def next_level(self, pyramid: OccupancyPyramid | None, level: int, speed_mps: float = 0.0) -> int:
+        """The level for the next tick (0 = skip it).
+
+        Args:
+            pyramid: this tick's result, decoded to `level`; None (and level 0) on a skipped tick.
+            level: the level this tick decoded.
+            speed_mps: the robot's forward speed.
+        """
         ...
 
 
@@ -119,13 +126,19 @@ class PaperPolicy:
 
 
 class HysteresisPolicy:
-    """Finer at once when something is in the way, coarser only after a run of clear ticks.
+    """Finer at once when something is in the way, coarser only after a run of clear ticks; optionally skip ticks.
 
     The paper's rule flips a level on every tick and looks at a fixed region; here the region's depth grows
     with speed (`min_lookahead_m + speed * lookahead_s`, i.e. how far the robot travels before it could
     react), an obstacle jumps straight to the finest level (a level-by-level climb costs one tick per
     level while the robot closes in), and the decoder coarsens by one level only after
     `clear_ticks_to_coarsen` clear ticks in a row, which removes the paper rule's oscillation.
+
+    Coarser levels save little: the 2D feature extractor, which every level needs, costs most of the network.
+    So once the region has stayed clear at `min_level` for another `clear_ticks_to_coarsen` ticks, the policy
+    skips the next `skip_ticks_when_clear` perception ticks entirely (0 disables it); the robot plans on its
+    map meanwhile. Keep skip_ticks x control period well below `lookahead_s`, so the robot cannot reach the
+    far edge of a region it last saw clear.
     """
 
     name = "hysteresis"
@@ -133,10 +146,12 @@ class HysteresisPolicy:
     def __init__(self, cfg: EarlyExitConfig) -> None:
         self.cfg = cfg
         self._clear_ticks = 0
+        self._skips_left = 0
 
     def reset(self) -> int:
         """Start at the configured level with no clear history."""
         self._clear_ticks = 0
+        self._skips_left = 0
         return min(max(self.cfg.start_level, self.cfg.min_level), self.cfg.max_level)
 
     def region(self, speed_mps: float) -> Region:
@@ -144,15 +159,23 @@ class HysteresisPolicy:
         depth = self.cfg.min_lookahead_m + max(speed_mps, 0.0) * self.cfg.lookahead_s
         return Region(self.cfg.region_x_half_width_m, self.cfg.region_y_min_m, self.cfg.region_y_max_m, depth)
 
-    def next_level(self, pyramid: OccupancyPyramid, level: int, speed_mps: float = 0.0) -> int:
-        """Finest level on an obstacle; one coarser after enough clear ticks; otherwise stay."""
+    def next_level(self, pyramid: OccupancyPyramid | None, level: int, speed_mps: float = 0.0) -> int:
+        """Finest level on an obstacle; one coarser after enough clear ticks; skip ticks when long clear."""
+        if pyramid is None:  # this tick was skipped
+            self._skips_left -= 1
+            return 0 if self._skips_left > 0 else self.cfg.min_level
         if occupied_in_region(pyramid, level, self.region(speed_mps), self.cfg.threshold):
             self._clear_ticks = 0
             return self.cfg.max_level
         self._clear_ticks += 1
-        if self._clear_ticks >= self.cfg.clear_ticks_to_coarsen:
-            self._clear_ticks = 0
-            return max(level - 1, self.cfg.min_level)
+        if self._clear_ticks < self.cfg.clear_ticks_to_coarsen:
+            return level
+        self._clear_ticks = 0
+        if level > self.cfg.min_level:
+            return level - 1
+        if self.cfg.skip_ticks_when_clear > 0:
+            self._skips_left = self.cfg.skip_ticks_when_clear
+            return 0
         return level
 
 

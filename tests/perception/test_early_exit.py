@@ -62,3 +62,28 @@ def test_hysteresis_jumps_to_finest_and_coarsens_slowly():
     obstacle = pyramid_with_obstacle_at(2.5)
     assert policy.next_level(obstacle, 2, speed_mps=0.0) == 2
     assert policy.next_level(obstacle, 2, speed_mps=2.0) == 4
+
+
+def test_hysteresis_skips_ticks_only_after_a_long_clear_run_and_resumes():
+    policy = make_policy(EarlyExitConfig(policy="hysteresis", clear_ticks_to_coarsen=2, skip_ticks_when_clear=3,
+                                         min_level=1))
+    level = policy.reset()
+    clear = pyramid_with_obstacle_at(None)
+    levels = []
+    for _ in range(14):
+        level = policy.next_level(None if level == 0 else clear, level)
+        levels.append(level)
+    # 4 -> 3 -> 2 -> 1 two clear ticks each, then two clear ticks at level 1, then 3 skipped ticks, and again
+    assert levels == [4, 3, 3, 2, 2, 1, 1, 0, 0, 0, 1, 1, 0, 0]
+    # an obstacle right after a skip run goes straight to the finest level
+    assert policy.next_level(pyramid_with_obstacle_at(1.0), 1) == 4
+
+
+def test_policies_without_skipping_never_return_zero():
+    clear = pyramid_with_obstacle_at(None)
+    for name in ("paper", "always-full", "fixed", "hysteresis"):
+        policy = make_policy(EarlyExitConfig(policy=name))
+        level = policy.reset()
+        for _ in range(20):
+            level = policy.next_level(clear, level)
+            assert 1 <= level <= 4
