@@ -8,10 +8,10 @@
 # with an obstacle 0.3-3 m from the footprint, half of them heading at it), light, sensor model within ZED2-like
 # ranges, camera height +-2 cm and pitch +-0.86 degrees.
 #
-# Size: measured at about 9 samples/s with 2 workers on the project's 2 cores (benchmarks/datagen.py), so
-# 36000 samples take about 1.1 h. Run:
+# Size: benchmarks/datagen.py measured 5.2 samples/s with 2 workers (3.2 with 1) on the project's 2 cores while
+# other jobs kept the load at 5, so 20000 samples take about 1.1 h (about 0.6 h on an idle machine), ~9 GB. Run:
 #   simnav gen-data --config configs/data/sim.yaml --out /work/data/sim --workers 2
 seed: 0
 data:
-  num_samples: 36000
+  num_samples: 20000
   samples_per_world: 24
