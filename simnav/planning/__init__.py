@@ -7,6 +7,7 @@ from simnav.planning.dwa import (
     dynamic_window,
     local_path,
     rollout,
+    rollout_horizons,
     rollout_steps,
     sample_velocities,
 )
@@ -22,6 +23,7 @@ __all__ = [
     "dynamic_window",
     "local_path",
     "rollout",
+    "rollout_horizons",
     "rollout_steps",
     "sample_velocities",
 ]

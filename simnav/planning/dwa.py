@@ -4,7 +4,9 @@ One control tick, as base_local_planner's TrajectoryPlannerROS with `dwa: true` 
 1. the dynamic window: velocities reachable from the measured (v, w) within one control period at the
    acceleration limits, intersected with the velocity limits;
 2. samples on a grid over the window, always including stopping (v = 0) and driving straight (w = 0);
-3. rollouts at constant (v, w) over `sim_time` (closed-form unicycle arcs, all samples x steps in one array);
+3. rollouts at constant (v, w) over `sim_time` (closed-form unicycle arcs, all samples x steps in one array),
+   each cut short once it has turned half a circle: beyond that an arc only comes back towards where it started,
+   and a fast in-place rotation would alias onto a slow one (its end heading "aligned" after a full extra turn);
 4. the footprint (not just the centre) looked up at every rollout pose; a rollout is rejected when it collides
    (any footprint sample on a lethal cell, or the centre on an inscribed cell) or when the robot could not brake
    to a stop at `brake_acc` before its first colliding pose (Fox et al.: v <= sqrt(2 * dist * a_brake));
@@ -95,29 +97,51 @@ def sample_velocities(window: tuple[float, float, float, float], cfg: DwaConfig)
     return samples[~too_slow]
 
 
+MAX_ROLLOUT_TURN_RAD = math.pi
+
+
+def rollout_horizons(samples: np.ndarray, sim_time_s: float, brake_acc_mps2: float | None = None,
+                     brake_alpha_radps2: float | None = None) -> np.ndarray:
+    """(N,) rollout duration per sample (s).
+
+    `sim_time_s`, or less so that no rollout turns more than half a turn, but never shorter than the time the
+    robot needs to brake to a stop from that sample (when the braking limits are given), so a collision-free
+    rollout always covers the stopping distance.
+    """
+    v, w = np.abs(samples[:, 0]), np.abs(samples[:, 1])
+    horizon = MAX_ROLLOUT_TURN_RAD / np.maximum(w, 1e-9)
+    if brake_acc_mps2 is not None:
+        horizon = np.maximum(horizon, v / brake_acc_mps2)
+    if brake_alpha_radps2 is not None:
+        horizon = np.maximum(horizon, w / brake_alpha_radps2)
+    return np.minimum(sim_time_s, horizon)
+
+
 def rollout_steps(samples: np.ndarray, cfg: DwaConfig) -> int:
     """Steps per rollout so that no step moves more than `sim_granularity_m` or turns more than the angular one."""
     if len(samples) == 0:
         return 2
-    dist = float(np.abs(samples[:, 0]).max()) * cfg.sim_time_s
-    turn = float(np.abs(samples[:, 1]).max()) * cfg.sim_time_s
+    horizon = rollout_horizons(samples, cfg.sim_time_s, cfg.brake_acc_mps2 or cfg.acc_lim_x, cfg.acc_lim_theta)
+    dist = float((np.abs(samples[:, 0]) * horizon).max())
+    turn = float((np.abs(samples[:, 1]) * horizon).max())
     n = math.ceil(max(dist / cfg.sim_granularity_m, turn / cfg.angular_sim_granularity_rad))
     return int(min(max(n, 2), cfg.max_rollout_steps))
 
 
-def rollout(pose: np.ndarray, samples: np.ndarray, sim_time_s: float, n_steps: int) -> np.ndarray:
+def rollout(pose: np.ndarray, samples: np.ndarray, sim_time_s: float | np.ndarray, n_steps: int) -> np.ndarray:
     """Constant-velocity unicycle rollouts, exact arcs.
 
     Args:
         pose: (3,) start (x_m, y_m, yaw_rad) in the world frame.
         samples: (N, 2) (v_mps, w_radps).
-        sim_time_s: horizon (s).
-        n_steps: poses after the start; step k is at time k * sim_time_s / n_steps.
+        sim_time_s: horizon (s), one for all or (N,) one per sample.
+        n_steps: poses after the start; step k of sample n is at time k * sim_time_s[n] / n_steps.
 
     Returns:
         (N, n_steps + 1, 3) float64 world poses, index 0 the start.
     """
-    t = np.linspace(0.0, sim_time_s, n_steps + 1)[None, :]
+    horizon = np.broadcast_to(np.asarray(sim_time_s, dtype=np.float64), (len(samples),))
+    t = horizon[:, None] * np.linspace(0.0, 1.0, n_steps + 1)[None, :]
     v = samples[:, 0:1]
     w = samples[:, 1:2]
     x0, y0, yaw0 = (float(c) for c in pose)
@@ -295,9 +319,10 @@ class DwaPlanner:
         cfg = self.cfg
         samples = sample_velocities(dynamic_window(twist, dt_s, cfg), cfg)
         steps = rollout_steps(samples, cfg)
-        traj = rollout(p0, samples, cfg.sim_time_s, steps)
+        horizon = rollout_horizons(samples, cfg.sim_time_s, self.brake_acc_mps2, cfg.acc_lim_theta)
+        traj = rollout(p0, samples, horizon, steps)
         fp_cost, collides = costmap.footprint_check(traj, self._unknown_cost)
-        admissible = self._admissible(samples, traj, collides, costmap)
+        admissible = self._admissible(samples, horizon, traj, collides, costmap)
 
         end = traj[:, -1, :2]
         heading = np.stack([np.cos(traj[:, -1, 2]), np.sin(traj[:, -1, 2])], axis=1)
@@ -335,7 +360,8 @@ class DwaPlanner:
                 return int(np.argmin(masked))
         return int(np.flatnonzero(stop)[0]) if stop.any() else 0
 
-    def _admissible(self, samples: np.ndarray, traj: np.ndarray, collides: np.ndarray, costmap: Costmap) -> np.ndarray:
+    def _admissible(self, samples: np.ndarray, horizon: np.ndarray, traj: np.ndarray, collides: np.ndarray,
+                    costmap: Costmap) -> np.ndarray:
         """Which rollouts may be driven: collision rules plus the braking test.
 
         When the robot already overlaps an obstacle (a noisy cell, a brush), every rollout "collides" at its
@@ -349,15 +375,15 @@ class DwaPlanner:
             return (counts.max(axis=1) <= counts[:, 0]) & (counts[:, -1] < counts[:, 0])
         hit = collides[:, 1:]
         any_hit = hit.any(axis=1)
-        first = np.where(any_hit, hit.argmax(axis=1), n_steps)  # poses 0..first are free: first step index + 1
-        dt = cfg.sim_time_s / n_steps
-        free_t = first * dt
+        # hit[:, j] is pose j + 1, so poses 0..j are free: the robot may travel for j steps.
+        first = np.where(any_hit, hit.argmax(axis=1), n_steps)
+        free_t = first * horizon / n_steps
         # Must stop before the first colliding pose, at the braking limits (Fox et al.'s admissible velocities).
         can_brake = ((samples[:, 0] ** 2 <= 2.0 * self.brake_acc_mps2 * np.abs(samples[:, 0]) * free_t + 1e-12)
                      & (samples[:, 1] ** 2 <= 2.0 * cfg.acc_lim_theta * np.abs(samples[:, 1]) * free_t + 1e-12))
         can_brake |= ~any_hit
         if cfg.reject_any_collision:
-            return ~any_hit
+            return ~any_hit & can_brake
         return can_brake
 
     def _lethal_counts(self, traj: np.ndarray, costmap: Costmap) -> np.ndarray:
