@@ -204,6 +204,8 @@ class DwaResult:
         n_admissible: samples that neither collide nor fail the braking test.
         recovery: "" in normal operation, else the active recovery phase: "rotate" or "backup".
         goal_reached: whether the robot is within `xy_goal_tolerance_m` of the goal (it is braking to a stop).
+        mode: "drive" (DWA sampling), "turn" (turning in place toward a path far off the heading; no samples),
+            "recovery" or "goal".
         samples: (N, 2) the (v, w) samples.
         sample_costs: (N,) their costs, inf for the inadmissible ones.
     """
@@ -215,6 +217,7 @@ class DwaResult:
     n_admissible: int
     recovery: str = ""
     goal_reached: bool = False
+    mode: str = "drive"
     samples: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     sample_costs: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
@@ -242,6 +245,7 @@ class DwaPlanner:
         self._since_progress_s = 0.0
         self._recovery = ""
         self._recovery_stage = 0
+        self._turning = False
         self._phase_s = 0.0
         self._backup_from: np.ndarray | None = None
         self.recoveries = 0
@@ -281,7 +285,8 @@ class DwaPlanner:
         goal = np.asarray(goal_xy, dtype=np.float64)[:2]
         if np.hypot(*(goal - xy)) <= cfg.xy_goal_tolerance_m:
             self.reset()
-            return DwaResult(self._toward(twist, 0.0, 0.0, dt_s), p0[None, :], 0.0, 0, 0, goal_reached=True)
+            return DwaResult(self._toward(twist, 0.0, 0.0, dt_s), p0[None, :], 0.0, 0, 0, goal_reached=True,
+                             mode="goal")
 
         if path is None or len(path) < 2:
             path = np.stack([xy, goal])
@@ -290,10 +295,20 @@ class DwaPlanner:
         self._track_progress(xy, dt_s)
 
         if not self._recovery:
+            # Turn in place first when the path lies far off the heading (with hysteresis: until half-way there),
+            # as a skid-steer base does best; DWA takes over when aligned or when the turn is blocked.
             heading_error = float(_wrap(self._target_heading(p0, waypoints, goal) - p0[2]))
+            if abs(heading_error) > cfg.rotate_to_path_rad:
+                self._turning = True
+            elif abs(heading_error) <= cfg.rotate_to_path_rad / 2:
+                self._turning = False
+            if self._turning:
+                cmd, traj = self._turn_in_place(p0, twist, heading_error, costmap, dt_s)
+                if cmd is not None:
+                    return DwaResult(cmd, traj, 0.0, 0, 0, mode="turn")
+                self._turning = False
             scored = self._score(p0, twist, waypoints, to_go, costmap, dt_s,
-                                 near_goal=to_go[0] < 2 * cfg.heading_lookahead_m,
-                                 rotate_first=abs(heading_error) > cfg.rotate_to_path_rad)
+                                 near_goal=to_go[0] < 2 * cfg.heading_lookahead_m)
             best = scored.best
             v, w = (float(c) for c in scored.samples[best])
             # Standing still is the best the window offers: nothing better will come by waiting.
@@ -310,12 +325,12 @@ class DwaPlanner:
         else:
             n_samples, n_admissible = 0, 0
         cmd, traj, phase = self._recover(p0, twist, waypoints, goal, costmap, dt_s)
-        return DwaResult(cmd, traj, math.inf, n_samples, n_admissible, recovery=phase)
+        return DwaResult(cmd, traj, math.inf, n_samples, n_admissible, recovery=phase, mode="recovery")
 
     # ------------------------------------------------------------------ scoring
 
     def _score(self, p0: np.ndarray, twist: Twist, waypoints: np.ndarray, to_go: np.ndarray, costmap: Costmap,
-               dt_s: float, near_goal: bool, rotate_first: bool) -> _Scored:
+               dt_s: float, near_goal: bool) -> _Scored:
         cfg = self.cfg
         samples = sample_velocities(dynamic_window(twist, dt_s, cfg), cfg)
         steps = rollout_steps(samples, cfg)
@@ -338,14 +353,14 @@ class DwaPlanner:
         cost = (cfg.pdist_scale * path_dist + align * d_front.min(axis=1) + cfg.gdist_scale * goal_dist
                 + cfg.occdist_scale * occ + cfg.speed_scale * (cfg.max_vel_x - samples[:, 0]))
         cost = np.where(admissible, cost, np.inf)
-        return _Scored(samples, traj, cost, int(admissible.sum()), self._select(samples, cost, rotate_first))
+        return _Scored(samples, traj, cost, int(admissible.sum()), self._select(samples, cost))
 
     @staticmethod
-    def _select(samples: np.ndarray, cost: np.ndarray, rotate_first: bool) -> int:
+    def _select(samples: np.ndarray, cost: np.ndarray) -> int:
         """Index of the sample to drive: the cheapest admissible one of the first tier that has one.
 
-        Tiers: driving (v != 0), turning in place, stopping; turning in place comes first when the path lies far
-        off the heading. Turning in place and stopping never compete with driving on cost: beside obstacles every
+        Tiers: driving (v != 0), turning in place, stopping. Turning in place and stopping never compete with
+        driving on cost: beside obstacles every
         moving rollout pays some footprint cost that a robot standing still does not, so they would always win
         and the robot would never enter a narrow passage (move_base avoids the same trap with its oscillation
         flags).
@@ -353,8 +368,7 @@ class DwaPlanner:
         moving = samples[:, 0] != 0.0
         in_place = ~moving & (samples[:, 1] != 0.0)
         stop = ~moving & ~in_place
-        tiers = (in_place, moving, stop) if rotate_first else (moving, in_place, stop)
-        for tier in tiers:
+        for tier in (moving, in_place, stop):
             masked = np.where(tier, cost, np.inf)
             if np.isfinite(masked).any():
                 return int(np.argmin(masked))
@@ -460,6 +474,12 @@ class DwaPlanner:
         err = float(_wrap(self._target_heading(p0, waypoints, goal) - p0[2]))
         if abs(err) <= cfg.recovery_heading_tolerance_rad or self._phase_s > cfg.recovery_rotate_max_s:
             return None, p0[None, :]
+        return self._turn_in_place(p0, twist, err, costmap, dt_s)
+
+    def _turn_in_place(self, p0: np.ndarray, twist: Twist, err: float, costmap: Costmap,
+                       dt_s: float) -> tuple[Twist | None, np.ndarray]:
+        """Turn by `err` (rad) the short way round, or the long way if that is blocked; None if both are."""
+        cfg = self.cfg
         for sweep in (err, err - math.copysign(2 * math.pi, err)):
             # Rotations the whole remaining sweep would hit are no use; test the sweep at 0.05 rad steps.
             n = max(2, math.ceil(abs(sweep) / 0.05))
