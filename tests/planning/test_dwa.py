@@ -247,3 +247,18 @@ def test_config_accepts_jackal_hardware_limits():
     cfg = load_config(overrides=["dwa.max_vel_x=2.0", "dwa.max_vel_theta=4.0", "dwa.acc_lim_x=20"])
     assert cfg.dwa.max_vel_x == 2.0 and cfg.dwa.max_vel_theta == 4.0
     assert cfg.costmap.resolution_m == 0.05 and cfg.costmap.inflation_radius_m == 0.30
+
+
+def test_turns_in_place_first_when_the_path_is_behind():
+    res = DwaPlanner(DwaConfig()).plan(Pose2D(0.0, 0.0, 0.0), Twist(), None, (-3.0, 0.2), local_costmap(), DT)
+    assert res.mode == "turn" and res.cmd.v_mps == 0.0 and res.cmd.w_radps > 0.0  # the short way round
+
+
+def test_rollouts_stop_after_half_a_turn_but_cover_the_stopping_time():
+    from simnav.planning import rollout_horizons
+
+    samples = np.array([[0.5, 0.0], [0.0, 4.0], [0.2, 1.0], [2.0, 4.0]])
+    h = rollout_horizons(samples, 2.0)
+    assert h == pytest.approx([2.0, math.pi / 4, 2.0, math.pi / 4])
+    h = rollout_horizons(samples, 2.0, brake_acc_mps2=1.0)
+    assert h[3] == pytest.approx(2.0)  # 2 m/s needs 2 s to stop at 1 m/s^2
