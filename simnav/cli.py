@@ -124,6 +124,18 @@ def cmd_gen_data(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Run a sweep of trials and print its summary table."""
+    from simnav.trials.sweep import load_sweep, run_sweep
+
+    spec = load_sweep(Path(args.sweep))
+    out = Path(args.out) if args.out else Path("results") / "sweeps" / spec.name
+    result = run_sweep(spec, out, workers=args.workers, progress=not args.no_progress)
+    print((out / "summary.md").read_text())
+    print(f"{result.ran} trials run, {result.skipped} already done; outputs in {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = argparse.ArgumentParser(prog="simnav", description=__doc__.splitlines()[0])
@@ -146,6 +158,13 @@ def build_parser() -> argparse.ArgumentParser:
     trial.add_argument("--video", action="store_true", help="also write trial.mp4")
     add_config_options(trial)
     trial.set_defaults(func=cmd_trial)
+
+    sweep = sub.add_parser("sweep", help="run a grid of configs x worlds x seeds, resumable, and summarise it")
+    sweep.add_argument("sweep", help="sweep file, e.g. configs/sweeps/barn-perception.yaml")
+    sweep.add_argument("--workers", type=int, default=1, help="trials run at once, each in its own process")
+    sweep.add_argument("--out", default=None, help="output folder (default: results/sweeps/<name>)")
+    sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sweep.set_defaults(func=cmd_sweep)
 
     info = sub.add_parser("model-info", help="parameters, MACs per stage and level, and D_vox of a network preset")
     info.add_argument("--model", default="sim", help="preset under configs/models/ or a YAML path (default: sim)")

@@ -1,0 +1,148 @@
+"""Sweep summaries: summary.csv (a row per trial), summary.md (per configuration, with 95% intervals), a plot."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from simnav.io import atomic_write_bytes  # noqa: E402
+
+COLUMNS = ("config_id", "world", "seed", "outcome", "success", "collisions", "time_to_goal_s", "spl", "barn_score",
+           "path_length_m", "min_clearance_m", "perception_ms_mean", "macs_per_sim_s", "real_time_factor", "message")
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95% Wilson score interval of a success rate (sound for small n and rates near 0 or 1)."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def mean_interval(values: Sequence[float], z: float = 1.96) -> tuple[float, float, float]:
+    """Mean and a normal-approximation 95% interval of the mean; NaN where undefined."""
+    arr = np.asarray([v for v in values if v is not None and not math.isnan(v)], dtype=float)
+    if len(arr) == 0:
+        return (math.nan, math.nan, math.nan)
+    mean = float(arr.mean())
+    if len(arr) < 2:
+        return (mean, math.nan, math.nan)
+    half = z * float(arr.std(ddof=1)) / math.sqrt(len(arr))
+    return (mean, mean - half, mean + half)
+
+
+def _fmt(mean: float, lo: float, hi: float, digits: int = 2) -> str:
+    if math.isnan(mean):
+        return "-"
+    if math.isnan(lo):
+        return f"{mean:.{digits}f}"
+    return f"{mean:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def per_config(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Aggregate trial rows by configuration."""
+    out = []
+    for cid in dict.fromkeys(r["config_id"] for r in rows):
+        group = [r for r in rows if r["config_id"] == cid]
+        ran = [r for r in group if r["outcome"] != "failed"]
+        successes = sum(1 for r in ran if r["success"])
+        out.append({
+            "config_id": cid, "trials": len(group), "failed": len(group) - len(ran),
+            "success": (successes / len(ran)) if ran else math.nan,
+            "success_ci": wilson_interval(successes, len(ran)),
+            "collisions": mean_interval([float(r["collisions"]) for r in ran]),
+            "collision_rate": (sum(1 for r in ran if r["outcome"] == "collision") / len(ran)) if ran else math.nan,
+            "timeout_rate": (sum(1 for r in ran if r["outcome"] in ("timeout", "stuck")) / len(ran))
+            if ran else math.nan,
+            "barn_score": mean_interval([r["barn_score"] for r in ran if r.get("barn_score") is not None]),
+            "spl": mean_interval([float(r["spl"]) for r in ran]),
+            "time_to_goal_s": mean_interval([r["time_to_goal_s"] for r in ran if r["success"]]),
+            "perception_ms": mean_interval([r["perception_ms_mean"] for r in ran]),
+            "gmacs_per_sim_s": mean_interval([float(r["macs_per_sim_s"]) / 1e9 for r in ran]),
+        })
+    return out
+
+
+def summary_markdown(rows: Sequence[dict[str, Any]], name: str) -> str:
+    """The per-configuration table (means with 95% intervals over worlds and seeds)."""
+    lines = [f"# Sweep {name}", "",
+             "Per configuration, over its worlds and seeds; [95% interval] (Wilson for rates, normal for means).", "",
+             "| config | trials | success | collisions / trial | collision rate | timeout+stuck rate | BARN score "
+             "| SPL | time to goal (s) | perception ms | GMAC / sim s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for c in per_config(rows):
+        lo, hi = c["success_ci"]
+        failed = f" ({c['failed']} failed)" if c["failed"] else ""
+        lines.append(f"| {c['config_id']} | {c['trials']}{failed} | {_fmt(c['success'], lo, hi)} "
+                     f"| {_fmt(*c['collisions'])} | {c['collision_rate']:.2f} | {c['timeout_rate']:.2f} "
+                     f"| {_fmt(*c['barn_score'], digits=3)} | {_fmt(*c['spl'])} "
+                     f"| {_fmt(*c['time_to_goal_s'], digits=1)} "
+                     f"| {_fmt(*c['perception_ms'], digits=1)} | {_fmt(*c['gmacs_per_sim_s'])} |")
+    failures = [r for r in rows if r["outcome"] == "failed"]
+    if failures:
+        lines += ["", "Failed trials:", ""] + [f"- {r['config_id']} / {r['world']} / seed {r['seed']}: {r['message']}"
+                                               for r in failures]
+    return "\n".join(lines) + "\n"
+
+
+def plot_compute_vs_safety(rows: Sequence[dict[str, Any]], path: Path) -> None:
+    """Success and collisions against perception compute, one point per configuration, Pareto front marked."""
+    configs = per_config(rows)
+    x = np.array([c["gmacs_per_sim_s"][0] for c in configs])
+    success = np.array([c["success"] for c in configs])
+    collisions = np.array([c["collisions"][0] for c in configs])
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=110)
+    for ax, y, label, better_high in ((axes[0], success, "success rate", True),
+                                      (axes[1], collisions, "collisions per trial", False)):
+        ax.scatter(x, y, color="tab:blue")
+        for xi, yi, c in zip(x, y, configs, strict=True):
+            ax.annotate(c["config_id"], (xi, yi), fontsize=7, xytext=(3, 3), textcoords="offset points")
+        front = pareto_front(x, y if better_high else -y)
+        order = front[np.argsort(x[front])]
+        ax.plot(x[order], y[order], "-o", color="tab:red", lw=1, ms=4, label="Pareto front")
+        ax.set_xlabel("perception GMAC per simulated second")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png")
+    plt.close(fig)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def pareto_front(cost: np.ndarray, benefit: np.ndarray) -> np.ndarray:
+    """Indices of points no other point beats (lower or equal cost and higher or equal benefit, one strictly)."""
+    keep = []
+    for i in range(len(cost)):
+        if np.isnan(cost[i]) or np.isnan(benefit[i]):
+            continue
+        dominated = np.any((cost <= cost[i]) & (benefit >= benefit[i]) & ((cost < cost[i]) | (benefit > benefit[i])))
+        if not dominated:
+            keep.append(i)
+    return np.array(keep, dtype=int)
+
+
+def write_summary(rows: Sequence[dict[str, Any]], out_dir: Path, name: str) -> None:
+    """Write summary.csv, summary.md and compute_vs_safety.png into `out_dir` (each atomically)."""
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=COLUMNS, extrasaction="ignore")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow(row)
+    atomic_write_bytes(out_dir / "summary.csv", buffer.getvalue().encode())
+    atomic_write_bytes(out_dir / "summary.md", summary_markdown(rows, name).encode())
+    if rows:
+        plot_compute_vs_safety(rows, out_dir / "compute_vs_safety.png")

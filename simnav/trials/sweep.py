@@ -1,0 +1,245 @@
+"""Sweeps: a base config, a grid of overrides, worlds and seeds -> one trial each, on a process pool.
+
+A sweep file (YAML)::
+
+    name: barn-perception            # optional; names the default output folder
+    configs: [configs/trials/barn.yaml]   # presets over the defaults, in order
+    set: [trial.progress=false]      # overrides applied to every trial
+    grid:                            # cartesian product of these overrides (key: list of values)
+      perception.backend: [oracle, sgbm]
+    worlds: [barn:1, barn:14, office]
+    seeds: [0, 1]
+
+Every combination is checked (config keys and values, worlds) before any trial runs. Each trial runs in a process
+of its own (its own pybullet client) and writes `<out>/<config id>/<world>/seed<N>/`; a trial whose metrics.json
+exists is done and is not run again, so an interrupted sweep resumes where it stopped. A trial that raises is
+recorded with its error and the sweep goes on.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import logging
+import multiprocessing
+import re
+import traceback
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from simnav.config import SimnavConfig, load_config, read_yaml_mapping
+from simnav.errors import ConfigError
+from simnav.io import atomic_write_bytes
+
+log = logging.getLogger(__name__)
+
+_SWEEP_KEYS = {"name", "configs", "set", "grid", "worlds", "seeds"}
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A parsed sweep file."""
+
+    name: str
+    configs: tuple[str, ...]
+    overrides: tuple[str, ...]
+    grid: dict[str, tuple[Any, ...]]
+    worlds: tuple[str, ...]
+    seeds: tuple[int, ...]
+
+    def variants(self) -> list[tuple[str, tuple[str, ...]]]:
+        """(config id, overrides) for every point of the grid, in a stable order."""
+        keys = sorted(self.grid)
+        out = []
+        for values in itertools.product(*(self.grid[k] for k in keys)):
+            overrides = tuple(f"{k}={_yaml_value(v)}" for k, v in zip(keys, values, strict=True))
+            out.append((config_id(overrides), overrides))
+        return out or [("base", ())]
+
+
+def _yaml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if value is None:
+        return "null"
+    return json.dumps(value) if isinstance(value, (list, dict)) else str(value)
+
+
+def config_id(overrides: Sequence[str]) -> str:
+    """A folder-safe name for one grid point, e.g. `perception.backend=sgbm` -> `backend-sgbm`."""
+    if not overrides:
+        return "base"
+    parts = []
+    for item in overrides:
+        key, _, value = item.partition("=")
+        parts.append(f"{key.split('.')[-1]}-{value}")
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", "__".join(parts))
+
+
+def _safe(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]+", "-", name)
+
+
+def load_sweep(path: Path | str) -> SweepSpec:
+    """Read and check a sweep file (structure only; `validate_sweep` checks every trial's config and world).
+
+    Raises:
+        ConfigError: unknown key, empty grid or world list, wrong types.
+    """
+    path = Path(path)
+    data = read_yaml_mapping(path)
+    unknown = sorted(set(data) - _SWEEP_KEYS)
+    if unknown:
+        raise ConfigError(f"sweep {path}: unknown key {unknown[0]!r}; allowed keys are "
+                          f"{', '.join(sorted(_SWEEP_KEYS))}")
+    grid = data.get("grid") or {}
+    if not isinstance(grid, dict):
+        raise ConfigError(f"sweep {path}: grid must map config keys to lists of values")
+    for key, values in grid.items():
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"sweep {path}: grid.{key} must be a non-empty list of values")
+    worlds = data.get("worlds") or []
+    if not isinstance(worlds, list) or not worlds or not all(isinstance(w, str) for w in worlds):
+        raise ConfigError(f"sweep {path}: worlds must be a non-empty list of world sources")
+    seeds = data.get("seeds", [0])
+    if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and s >= 0 for s in seeds):
+        raise ConfigError(f"sweep {path}: seeds must be a non-empty list of non-negative integers")
+    base = path.parent
+    configs = []
+    for c in data.get("configs") or []:
+        candidate = Path(c)
+        configs.append(str(candidate if candidate.is_file() or candidate.is_absolute() else base / candidate))
+    return SweepSpec(name=str(data.get("name", path.stem)), configs=tuple(configs),
+                     overrides=tuple(str(o) for o in data.get("set") or []),
+                     grid={k: tuple(v) for k, v in grid.items()}, worlds=tuple(worlds), seeds=tuple(seeds))
+
+
+@dataclass(frozen=True)
+class TrialJob:
+    """One trial of a sweep: everything a worker process needs."""
+
+    config_id: str
+    world: str
+    seed: int
+    configs: tuple[str, ...]
+    overrides: tuple[str, ...]
+    out_dir: str
+
+    def config(self) -> SimnavConfig:
+        """The trial's resolved config."""
+        return load_config(SimnavConfig, self.configs, (*self.overrides, f"seed={self.seed}"))
+
+
+def sweep_jobs(spec: SweepSpec, out_dir: Path) -> list[TrialJob]:
+    """Every trial of the sweep, in order: grid point, then world, then seed."""
+    jobs = []
+    for cid, grid_overrides in spec.variants():
+        for world in spec.worlds:
+            for seed in spec.seeds:
+                folder = out_dir / cid / _safe(world) / f"seed{seed}"
+                jobs.append(TrialJob(cid, world, seed, spec.configs, (*spec.overrides, *grid_overrides),
+                                     str(folder)))
+    return jobs
+
+
+def validate_sweep(spec: SweepSpec, jobs: Sequence[TrialJob]) -> None:
+    """Resolve every config and world once, so that bad input fails before any trial runs."""
+    from simnav.sim.world_sources import resolve_world  # noqa: PLC0415 - keeps `import simnav` light
+
+    for job in {(j.config_id, j.overrides): j for j in jobs}.values():
+        try:
+            job.config().trial.physics_steps_per_tick(job.config().physics.rate_hz)
+        except ConfigError as exc:
+            raise ConfigError(f"sweep {spec.name}, grid point {job.config_id}: {exc}") from None
+    for world in spec.worlds:
+        resolve_world(world)
+
+
+def trial_done(folder: Path) -> bool:
+    """A trial is done when its metrics.json holds an outcome."""
+    try:
+        return "outcome" in json.loads((Path(folder) / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return False
+
+
+def run_job(job: TrialJob) -> dict[str, Any]:
+    """Run one trial in this process; failures become a row with outcome `failed` and the error."""
+    from simnav.trials.runner import run_trial  # noqa: PLC0415 - imported in the worker process
+
+    folder = Path(job.out_dir)
+    try:
+        metrics = run_trial(job.world, job.config(), folder).metrics
+    except Exception as exc:  # noqa: BLE001 - one failed trial must not stop the sweep
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / "error.txt").write_text(traceback.format_exc())
+        return {"config_id": job.config_id, "world": job.world, "seed": job.seed, "outcome": "failed",
+                "message": f"{type(exc).__name__}: {exc}"}
+    return row_from_metrics(job, metrics)
+
+
+def row_from_metrics(job: TrialJob, metrics: dict[str, Any]) -> dict[str, Any]:
+    """One summary.csv row from a trial's metrics."""
+    perception = metrics.get("perception_ms") or {}
+    return {"config_id": job.config_id, "world": job.world, "seed": job.seed, "outcome": metrics["outcome"],
+            "success": bool(metrics["success"]), "collisions": metrics["collisions"],
+            "time_to_goal_s": metrics.get("time_to_goal_s"), "spl": metrics["spl"],
+            "barn_score": metrics.get("barn_score"), "path_length_m": metrics["path_length_m"],
+            "min_clearance_m": metrics.get("min_clearance_m"), "perception_ms_mean": perception.get("mean"),
+            "macs_per_sim_s": metrics["macs_per_sim_s"], "real_time_factor": metrics.get("real_time_factor"),
+            "message": metrics.get("message", "")}
+
+
+@dataclass
+class SweepResult:
+    """Rows of every trial (done before or now) and where the summary was written."""
+
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    out_dir: Path = Path()
+    ran: int = 0
+    skipped: int = 0
+
+
+def run_sweep(spec: SweepSpec, out_dir: Path | str, workers: int = 1, progress: bool = True) -> SweepResult:
+    """Run every trial not done yet, `workers` at a time, each in a fresh process; then summarise.
+
+    Raises:
+        ConfigError / WorldError: a bad grid point or world, before anything runs.
+    """
+    from simnav.trials.summary import write_summary  # noqa: PLC0415
+
+    out_dir = Path(out_dir)
+    jobs = sweep_jobs(spec, out_dir)
+    validate_sweep(spec, jobs)
+    todo = [j for j in jobs if not trial_done(Path(j.out_dir))]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(out_dir / "sweep.json", json.dumps({
+        "name": spec.name, "configs": spec.configs, "set": spec.overrides,
+        "grid": {k: list(v) for k, v in spec.grid.items()}, "worlds": spec.worlds, "seeds": spec.seeds,
+    }, indent=2).encode())
+    fresh: dict[tuple[str, str, int], dict[str, Any]] = {}
+    with tqdm(total=len(todo), unit="trial", disable=not progress, desc=f"sweep {spec.name}") as bar:
+        if workers <= 1:
+            for job in todo:
+                fresh[(job.config_id, job.world, job.seed)] = run_job(job)
+                bar.update(1)
+        else:
+            context = multiprocessing.get_context("spawn")
+            # One task per process: every trial gets a clean interpreter and pybullet client.
+            with context.Pool(processes=workers, maxtasksperchild=1) as pool:
+                for row in pool.imap_unordered(run_job, todo):
+                    fresh[(row["config_id"], row["world"], row["seed"])] = row
+                    bar.update(1)
+    rows = []
+    for job in jobs:
+        key = (job.config_id, job.world, job.seed)
+        if key in fresh:
+            rows.append(fresh[key])
+        elif trial_done(Path(job.out_dir)):
+            rows.append(row_from_metrics(job, json.loads((Path(job.out_dir) / "metrics.json").read_text())))
+    write_summary(rows, out_dir, spec.name)
+    return SweepResult(rows=rows, out_dir=out_dir, ran=len(todo), skipped=len(jobs) - len(todo))
