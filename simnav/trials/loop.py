@@ -17,6 +17,7 @@ import numpy as np
 import pybullet as p
 
 from simnav.config import SimnavConfig
+from simnav.mapping.footprint import Footprint
 from simnav.sim.scene import Scene
 from simnav.trials.agent import Agent, AgentStep
 from simnav.trials.latency import CommandSchedule, command_delay_s
@@ -24,20 +25,6 @@ from simnav.trials.metrics import TrialSummary, polyline_length
 from simnav.trials.records import StepRecord, StepWriter
 from simnav.trials.video import TrialVideo
 from simnav.types import CollisionEvent, Odometry, Pose2D, StereoFrame
-
-# Outer footprint of the Jackal-like robot (m), fenders included: clearance is measured from its outline.
-FOOTPRINT_LENGTH_M = 0.51
-FOOTPRINT_WIDTH_M = 0.43
-
-
-def footprint_outline(length_m: float = FOOTPRINT_LENGTH_M, width_m: float = FOOTPRINT_WIDTH_M,
-                      spacing_m: float = 0.05) -> np.ndarray:
-    """Points (N, 2) on the outline of the robot's rectangular footprint, robot frame (m)."""
-    hl, hw = length_m / 2, width_m / 2
-    nx, ny = max(2, math.ceil(length_m / spacing_m) + 1), max(2, math.ceil(width_m / spacing_m) + 1)
-    xs, ys = np.linspace(-hl, hl, nx), np.linspace(-hw, hw, ny)
-    return np.concatenate([np.stack([xs, np.full(nx, hw)], 1), np.stack([xs, np.full(nx, -hw)], 1),
-                           np.stack([np.full(ny, hl), ys], 1), np.stack([np.full(ny, -hl), ys], 1)])
 
 
 def transform_xy(points_robot: np.ndarray, pose: Pose2D) -> np.ndarray:
@@ -63,7 +50,9 @@ class TrialLoop:
         self.timeout = cfg.trial.timeout_s or spec.timeout_s
         self.dt = 1.0 / cfg.physics.rate_hz
         self.steps_per_tick = cfg.trial.physics_steps_per_tick(cfg.physics.rate_hz)
-        self.outline = footprint_outline()
+        # Clearance is measured from the outline of the robot's footprint (fenders included, no padding).
+        footprint = Footprint.rectangle(cfg.costmap.footprint_length_m, cfg.costmap.footprint_width_m)
+        self.outline = footprint.points[:footprint.n_outline]
         self.schedule = CommandSchedule()
         self.records: list[StepRecord] = []
         self.events: list[CollisionEvent] = []
