@@ -76,11 +76,34 @@ def test_saved_config_loads_back_identically(tmp_path: Path):
     assert yaml.safe_load((tmp_path / "config.yaml").read_text()) == to_dict(cfg)
 
 
-def _simnav_presets() -> list[Path]:
-    # configs/models holds network presets with their own schema; tested with the network.
-    return sorted(p for p in configs_dir().rglob("*.yaml") if "models" not in p.relative_to(configs_dir()).parts)
+# Preset folders whose files are partial SimnavConfigs; the others have their own schema and loader.
+SIMNAV_PRESET_DIRS = {"camera", "data", "occupancy", "sensor", "trials"}
 
 
-@pytest.mark.parametrize("preset", _simnav_presets(), ids=lambda p: str(p.relative_to(configs_dir())))
+def _presets(dirs: set[str]) -> list[Path]:
+    return sorted(p for p in configs_dir().rglob("*.yaml") if p.relative_to(configs_dir()).parts[0] in dirs)
+
+
+def test_every_preset_folder_has_a_loader():
+    known = SIMNAV_PRESET_DIRS | {"models", "sweeps", "training", "tune"}
+    assert {p.name for p in configs_dir().iterdir() if p.is_dir()} <= known
+
+
+@pytest.mark.parametrize("preset", _presets(SIMNAV_PRESET_DIRS), ids=lambda p: str(p.relative_to(configs_dir())))
 def test_every_shipped_preset_loads(preset: Path):
     load_config(files=[preset])
+
+
+@pytest.mark.parametrize("preset", _presets({"models"}), ids=lambda p: p.stem)
+def test_every_model_preset_loads(preset: Path):
+    from simnav.perception.stereovoxelnet import load_model_config
+
+    load_model_config(preset)
+
+
+@pytest.mark.parametrize("preset", _presets({"sweeps"}), ids=lambda p: p.stem)
+def test_every_sweep_is_valid(preset: Path, tmp_path: Path):
+    from simnav.trials.sweep import load_sweep, sweep_jobs, validate_sweep
+
+    spec = load_sweep(preset)
+    validate_sweep(spec, sweep_jobs(spec, tmp_path))
