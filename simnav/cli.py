@@ -130,9 +130,25 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     spec = load_sweep(Path(args.sweep))
     out = Path(args.out) if args.out else Path("results") / "sweeps" / spec.name
-    result = run_sweep(spec, out, workers=args.workers, progress=not args.no_progress)
+    result = run_sweep(spec, out, workers=args.workers, progress=not args.no_progress, executor=args.executor,
+                       address=args.address)
     print((out / "summary.md").read_text())
     print(f"{result.ran} trials run, {result.skipped} already done; outputs in {out}")
+    return 0
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    """Run (or resume) an early-exit tuning study and print its Pareto front."""
+    from simnav.trials.tune import load_tune, run_tune
+
+    spec = load_tune(Path(args.tune))
+    out = Path(args.out) if args.out else Path("results") / "tune" / spec.name
+    result = run_tune(spec, out, n_trials=args.trials, storage=args.storage, workers=args.workers,
+                      progress=not args.no_progress)
+    print(result.markdown)
+    print(f"{result.ran} trials run now, {result.total} in the study; preset {result.preset}")
+    if result.copy_command:
+        print(f"to use it: {result.copy_command}")
     return 0
 
 
@@ -164,7 +180,21 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--workers", type=int, default=1, help="trials run at once, each in its own process")
     sweep.add_argument("--out", default=None, help="output folder (default: results/sweeps/<name>)")
     sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sweep.add_argument("--executor", choices=("local", "ray"), default="local",
+                       help="local process pool (default) or one Ray task per trial (the ray extra)")
+    sweep.add_argument("--address", default=None,
+                       help="with --executor ray: the cluster to join, auto or host:port (default: start Ray here)")
     sweep.set_defaults(func=cmd_sweep)
+
+    tune = sub.add_parser("tune", help="multi-objective Optuna search over early-exit parameters (the tune extra)")
+    tune.add_argument("tune", help="tune file, e.g. configs/tune/hysteresis.yaml")
+    tune.add_argument("--trials", type=int, default=None, help="Optuna trials this run adds (default: the file's)")
+    tune.add_argument("--storage", default=None,
+                      help="Optuna storage URL (default: sqlite:///<out>/study.db, so a study resumes)")
+    tune.add_argument("--workers", type=int, default=1, help="simulation trials at once inside one Optuna trial")
+    tune.add_argument("--out", default=None, help="output folder (default: results/tune/<name>)")
+    tune.add_argument("--no-progress", action="store_true", help="no progress bar")
+    tune.set_defaults(func=cmd_tune)
 
     info = sub.add_parser("model-info", help="parameters, MACs per stage and level, and D_vox of a network preset")
     info.add_argument("--model", default="sim", help="preset under configs/models/ or a YAML path (default: sim)")

@@ -1,5 +1,7 @@
 """Sweeps: a base config, a grid of overrides, worlds and seeds -> one trial each, on a process pool.
 
+Trials run on a local process pool or, with `executor="ray"`, as Ray tasks (simnav.trials.ray_executor).
+
 A sweep file (YAML)::
 
     name: barn-perception            # optional; names the default output folder
@@ -204,18 +206,35 @@ class SweepResult:
     skipped: int = 0
 
 
-def run_sweep(spec: SweepSpec, out_dir: Path | str, workers: int = 1, progress: bool = True) -> SweepResult:
+def run_sweep(spec: SweepSpec, out_dir: Path | str, workers: int = 1, progress: bool = True,
+              executor: str = "local", address: str | None = None) -> SweepResult:
     """Run every trial not done yet, `workers` at a time, each in a fresh process; then summarise.
+
+    Args:
+        spec: the sweep.
+        out_dir: where the trial folders and the summary go.
+        workers: trials at once on the local pool, or the CPUs of a local Ray instance (1: all cores).
+        progress: show a progress bar over trials.
+        executor: "local" (a process pool on this machine) or "ray" (one Ray task per trial).
+        address: with "ray", the cluster to join ("auto" or host:port); None starts Ray on this machine.
 
     Raises:
         ConfigError / WorldError: a bad grid point or world, before anything runs.
+        MissingExtraError / ExecutorError: Ray is not installed or cannot be reached, before anything is written.
     """
     from simnav.trials.summary import write_summary  # noqa: PLC0415
 
+    if executor not in ("local", "ray"):
+        raise ConfigError(f"executor {executor!r}: choose local or ray")
     out_dir = Path(out_dir)
     jobs = sweep_jobs(spec, out_dir)
     validate_sweep(spec, jobs)
     todo = [j for j in jobs if not trial_done(Path(j.out_dir))]
+    ray_executor = None
+    if executor == "ray" and todo:
+        from simnav.trials.ray_executor import RayExecutor  # noqa: PLC0415 - optional dependency
+
+        ray_executor = RayExecutor.connect(address, num_cpus=workers if address is None and workers > 1 else None)
     out_dir.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(out_dir / "sweep.json", json.dumps({
         "name": spec.name, "configs": spec.configs, "set": spec.overrides,
@@ -223,7 +242,12 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, workers: int = 1, progress: 
     }, indent=2).encode())
     fresh: dict[tuple[str, str, int], dict[str, Any]] = {}
     with tqdm(total=len(todo), unit="trial", disable=not progress, desc=f"sweep {spec.name}") as bar:
-        if workers <= 1:
+        if ray_executor is not None:
+            with ray_executor:
+                for row in ray_executor.imap_unordered(run_job, todo):
+                    fresh[(row["config_id"], row["world"], row["seed"])] = row
+                    bar.update(1)
+        elif workers <= 1:
             for job in todo:
                 fresh[(job.config_id, job.world, job.seed)] = run_job(job)
                 bar.update(1)

@@ -1,0 +1,134 @@
+"""Sweeps of tiny trials on the local pool and on a real local Ray instance; resume and failure handling."""
+
+import csv
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from simnav import cli
+from simnav.errors import ConfigError
+from simnav.resources import configs_dir
+from simnav.trials import sweep as sweep_module
+from simnav.trials.sweep import load_sweep, run_sweep, sweep_jobs, trial_done
+
+TINY = configs_dir() / "sweeps" / "tiny.yaml"
+# Fields that measure the wall clock of this machine; everything else must match across executors.
+WALL_CLOCK = {"perception_ms", "planner_ms", "mapping_ms", "render_ms", "physics_ms_per_tick", "wall_time_s",
+              "real_time_factor"}
+
+
+def trial_metrics(out: Path) -> dict[str, dict]:
+    return {str(p.parent.relative_to(out)): json.loads(p.read_text()) for p in sorted(out.rglob("metrics.json"))}
+
+
+def summary_rows(out: Path) -> list[dict]:
+    with open(out / "summary.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_tiny_sweep_on_the_local_pool_and_on_ray_gives_identical_metrics(tmp_path):
+    ray = pytest.importorskip("ray", reason="the ray extra is not installed")
+    spec = load_sweep(TINY)
+    local = run_sweep(spec, tmp_path / "local", workers=2, progress=False)
+    on_ray = run_sweep(spec, tmp_path / "ray", workers=2, progress=False, executor="ray")
+    assert local.ran == on_ray.ran == 4
+    assert not ray.is_initialized()  # the instance the sweep started is shut down again
+    a, b = trial_metrics(tmp_path / "local"), trial_metrics(tmp_path / "ray")
+    assert sorted(a) == sorted(b) and len(a) == 4
+    for key in a:
+        assert a[key]["outcome"] != "error", a[key]["message"]
+        assert {k: v for k, v in a[key].items() if k not in WALL_CLOCK} == \
+               {k: v for k, v in b[key].items() if k not in WALL_CLOCK}, key
+    assert any(m["path_length_m"] > 0.3 for m in a.values())  # the robot drives, so the comparison means something
+    for out in (tmp_path / "local", tmp_path / "ray"):
+        assert len(summary_rows(out)) == 4
+        assert (out / "summary.md").is_file() and (out / "compute_vs_safety.png").is_file()
+
+
+def test_a_killed_sweep_resumes_and_runs_each_trial_once(tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "simnav", "sweep", str(TINY), "--out", str(out), "--no-progress"],
+                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    jobs = sweep_jobs(load_sweep(TINY), out)
+    deadline = time.monotonic() + 120
+    try:
+        while not any(trial_done(Path(j.out_dir)) for j in jobs):
+            assert proc.poll() is None, "the sweep ended before it could be killed"
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # a hard kill: no cleanup runs
+        proc.wait()
+    done_before = {j.out_dir: Path(j.out_dir, "metrics.json").stat().st_mtime_ns
+                   for j in jobs if trial_done(Path(j.out_dir))}
+    assert 1 <= len(done_before) < 4
+
+    result = run_sweep(load_sweep(TINY), out, workers=1, progress=False)
+    assert result.ran == 4 - len(done_before) and result.skipped == len(done_before)
+    for folder, mtime in done_before.items():  # finished trials were not run again
+        assert Path(folder, "metrics.json").stat().st_mtime_ns == mtime
+    rows = summary_rows(out)
+    assert sorted((r["config_id"], r["seed"]) for r in rows) == sorted((j.config_id, str(j.seed)) for j in jobs)
+    assert all(trial_done(Path(j.out_dir)) for j in jobs)
+    assert run_sweep(load_sweep(TINY), out, workers=1, progress=False).ran == 0
+
+
+def test_a_failing_trial_is_reported_and_the_others_finish(tmp_path, monkeypatch):
+    import simnav.trials.runner as runner
+
+    spec = dataclasses.replace(load_sweep(TINY), seeds=(0,))
+    real_run_trial = runner.run_trial
+
+    def flaky(world, cfg, out_dir, **kwargs):
+        if cfg.early_exit.policy == "hysteresis":
+            raise RuntimeError("injected failure")
+        return real_run_trial(world, cfg, out_dir, **kwargs)
+
+    monkeypatch.setattr(runner, "run_trial", flaky)
+    result = run_sweep(spec, tmp_path, workers=1, progress=False)
+    by_config = {r["config_id"]: r for r in result.rows}
+    assert by_config["policy-hysteresis"]["outcome"] == "failed"
+    assert "injected failure" in by_config["policy-hysteresis"]["message"]
+    assert by_config["policy-always-full"]["outcome"] != "failed"
+    assert "injected failure" in (tmp_path / "summary.md").read_text()
+    assert "RuntimeError" in (tmp_path / "policy-hysteresis" / "random-cluttered-2" / "seed0" / "error.txt").read_text()
+
+    monkeypatch.setattr(runner, "run_trial", real_run_trial)
+    again = run_sweep(spec, tmp_path, workers=1, progress=False)
+    assert again.ran == 1 and all(r["outcome"] != "failed" for r in again.rows)  # only the failed one reruns
+
+
+def test_ray_executor_without_ray_says_which_extra_to_install(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    code = cli.run(["sweep", str(TINY), "--executor", "ray", "--out", str(tmp_path / "out"), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1
+    assert "pip install 'simnav[ray]'" in err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("address", ["127.0.0.1:1", "auto"])
+def test_an_unreachable_ray_cluster_is_a_clear_error_and_nothing_is_written(tmp_path, capsys, address):
+    pytest.importorskip("ray", reason="the ray extra is not installed")
+    if address == "auto" and (os.environ.get("RAY_ADDRESS") or Path("/tmp/ray/ray_current_cluster").exists()):
+        pytest.skip("a Ray cluster runs on this machine")
+    code = cli.run(["sweep", str(TINY), "--executor", "ray", "--address", address, "--out",
+                    str(tmp_path / "out"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and f"cannot reach a Ray cluster at '{address}'" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_bad_grid_key_is_refused_before_any_trial_runs(tmp_path, monkeypatch):
+    spec = dataclasses.replace(load_sweep(TINY), grid={"early_exit.no_such_key": (1, 2)})
+    monkeypatch.setattr(sweep_module, "run_job", lambda job: pytest.fail("a trial ran"))
+    with pytest.raises(ConfigError, match="no_such_key"):
+        run_sweep(spec, tmp_path / "out", progress=False)
+    assert not (tmp_path / "out").exists()
