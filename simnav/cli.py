@@ -152,6 +152,57 @@ def cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_train(args: argparse.Namespace) -> int:
+    """Train (or resume, or export) StereoVoxelNet on a dataset."""
+    import shlex
+
+    from simnav.training import export_weights, load_training_config, load_training_state, train
+    from simnav.training.config import config_from_dict
+
+    if args.export_from:
+        if not args.export:
+            raise UsageError("--export-from CKPT needs --export PATH (the weights-only file to write)")
+        report = export_weights(args.export_from, args.export)
+        print(f"wrote {report.path} ({report.size_bytes / 1e6:.1f} MB, step {report.step}, epoch {report.epoch})")
+        return 0
+    if not args.data or not args.out:
+        raise UsageError("simnav train needs --data DIR and --out DIR (or --export-from CKPT --export PATH)")
+    base = config_from_dict(load_training_state(args.resume)["training_config"]) if args.resume else None
+    overrides = list(args.overrides)
+    if args.epochs is not None:
+        overrides.append(f"epochs={args.epochs}")
+    if args.seed is not None:
+        overrides.append(f"seed={args.seed}")
+    cfg = load_training_config(args.config, overrides, base)
+    result = train(args.data, args.model, args.out, cfg, resume=args.resume,
+                   command=shlex.join(["simnav", *sys.argv[1:]]))
+    val = result.last_val
+    print(f"{result.out_dir}: {result.step} steps, {result.epoch} epochs done ({result.steps_this_call} now at "
+          f"{result.samples_per_s:.2f} samples/s)"
+          + (f"; last validation loss {val.loss:.4f}, IoU per level " + ", ".join(f"{v:.3f}" for v in val.iou)
+             if val else "") + f"; checkpoint {result.last_checkpoint}")
+    if result.interrupted:
+        print(f"stopped; continue with --resume {result.last_checkpoint}")
+    if args.export:
+        source = result.best_checkpoint or result.last_checkpoint
+        report = export_weights(source, args.export)
+        print(f"exported {source} to {report.path} ({report.size_bytes / 1e6:.1f} MB)")
+    return 130 if result.interrupted else 0
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    """Compare SGBM and the network (dense, sparse) on a dataset split; write results.md and results.json."""
+    from simnav.training.evaluate import evaluate
+
+    cfg = resolve_config(args)
+    report = evaluate(args.data, args.out, split=args.split, checkpoint=args.checkpoint, num=args.num,
+                      skip_bad=args.skip_bad, sgbm=cfg.perception.sgbm, threads=cfg.perception.threads,
+                      allow_incomplete=args.allow_incomplete, progress=not args.no_progress)
+    print((report.out_dir / "results.md").read_text())
+    print(f"wrote {report.out_dir / 'results.md'} and {report.out_dir / 'results.json'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = argparse.ArgumentParser(prog="simnav", description=__doc__.splitlines()[0])
@@ -212,6 +263,36 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_config_options(gen)
     gen.set_defaults(func=cmd_gen_data)
+
+    tr = sub.add_parser("train", help="train StereoVoxelNet on a dataset (resumable), or export its weights")
+    tr.add_argument("--data", default=None, help="dataset folder (simnav gen-data); must fit the model preset")
+    tr.add_argument("--model", default="sim", help="model preset under configs/models/ or a YAML path (default: sim)")
+    tr.add_argument("--out", default=None, help="run folder: logs, curves.png, checkpoints/")
+    tr.add_argument("--epochs", type=int, default=None, help="epochs in total (default: the config's)")
+    tr.add_argument("--resume", default=None, metavar="CKPT", help="continue a run from its checkpoints/last.pt")
+    tr.add_argument("--export", default=None, metavar="PATH",
+                    help="afterwards write the weights-only checkpoint (best, else last) to PATH")
+    tr.add_argument("--export-from", default=None, metavar="CKPT",
+                    help="only export this training checkpoint to --export PATH (no training)")
+    tr.add_argument("--config", action="append", default=[], metavar="YAML",
+                    help="a training preset (configs/training/NAME.yaml or a path); repeat to stack")
+    tr.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                    help="override a training setting, e.g. --set batch_size=4; repeatable")
+    tr.add_argument("--seed", type=int, default=None, help="training seed (default: the config's)")
+    tr.set_defaults(func=cmd_train)
+
+    ev = sub.add_parser("eval", help="SGBM vs StereoVoxelNet (dense, sparse) on a dataset split: results table")
+    ev.add_argument("--data", required=True, help="dataset folder")
+    ev.add_argument("--split", default="test", choices=("train", "val", "test", "all"), help="default: test")
+    ev.add_argument("--checkpoint", default=None,
+                    help="weights-only checkpoint (default: simnav/weights/stereovoxelnet-sim.pt)")
+    ev.add_argument("--num", type=int, default=None, help="frames, spread evenly over the split (default: all)")
+    ev.add_argument("--out", required=True, help="folder for results.md and results.json")
+    ev.add_argument("--skip-bad", action="store_true", help="skip (and list) missing or corrupted samples")
+    ev.add_argument("--allow-incomplete", action="store_true", help="read a dataset still being generated")
+    ev.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_config_options(ev)
+    ev.set_defaults(func=cmd_eval)
     return parser
 
 

@@ -1,0 +1,103 @@
+"""Training throughput of StereoVoxelNet: samples per second of `simnav.training.train_step` per batch size.
+
+Measures what `simnav train` does per step (forward with ground-truth masks for the sparse decoder, the weighted
+soft-IoU loss, backward, Adam), on real samples of a dataset (`--data`, its first train samples) or, without one,
+on random images with a box-scene ground truth. Data loading is not included (the trainer overlaps it with a
+worker process). Per configuration the median step time over `--steps` steps after one warm-up step is reported.
+
+    python benchmarks/train.py [--model sim] [--data /work/data/sim] [--batch-sizes 1 2 4] [--steps 4]
+                               [--threads 2] [--decoders sparse dense] [--no-deterministic] [--tiny]
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import statistics
+import time
+
+import torch
+from common import machine, markdown_table
+from network import box_scene_masks
+
+from simnav.perception.stereovoxelnet import build_model, load_model_config
+from simnav.training import PAPER_LEVEL_WEIGHTS, train_step
+
+log = logging.getLogger("benchmarks.train")
+
+
+def synthetic_batch(batch_size: int, height: int, width: int, seed: int = 0) -> dict[str, object]:
+    """Random normalised images and a box-scene pyramid (surface voxels) per sample."""
+    gen = torch.Generator().manual_seed(seed)
+    grids = [box_scene_masks(seed + b) for b in range(batch_size)]
+    return {"id": [str(b) for b in range(batch_size)],
+            "left": torch.randn(batch_size, 3, height, width, generator=gen),
+            "right": torch.randn(batch_size, 3, height, width, generator=gen),
+            "voxel_grid": [torch.cat([g[level] for g in grids]).float() for level in range(4)]}
+
+
+def dataset_batch(root: str, batch_size: int) -> dict[str, object]:
+    """The first `batch_size` train samples of a dataset (read while incomplete too)."""
+    from simnav.data.dataset import SimStereoDataset
+
+    data = SimStereoDataset(root, "train", allow_incomplete=True)
+    return torch.utils.data.default_collate([data[i] for i in range(batch_size)])
+
+
+def measure(preset: str, batch: dict[str, object], decoder: str, steps: int) -> list[float]:
+    """Step times (s) of `steps` optimizer steps after one warm-up step."""
+    model = build_model(load_model_config(preset), seed=0)
+    model.set_decoder_mode(decoder)
+    model.train()
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+    times = []
+    for i in range(steps + 1):
+        t0 = time.perf_counter()
+        train_step(model, optimizer, batch, PAPER_LEVEL_WEIGHTS, torch.device("cpu"))
+        if i:
+            times.append(time.perf_counter() - t0)
+    return times
+
+
+def run(preset: str, data: str | None, batch_sizes: list[int], decoders: list[str], steps: int) -> list[list[object]]:
+    """One table row per (decoder, batch size)."""
+    cfg = load_model_config(preset)
+    rows: list[list[object]] = []
+    for decoder in decoders:
+        for bs in batch_sizes:
+            batch = (dataset_batch(data, bs) if data else
+                     synthetic_batch(bs, cfg.input_height_px, cfg.input_width_px))
+            times = measure(preset, batch, decoder, steps)
+            med = statistics.median(times)
+            rows.append([preset, f"{cfg.input_width_px}x{cfg.input_height_px}", decoder, bs, f"{med:.2f}",
+                         f"{min(times):.2f}", f"{bs / med:.2f}"])
+            log.info("%s %s batch %d: %.2f s/step", preset, decoder, bs, med)
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--model", default="sim")
+    parser.add_argument("--data", default=None, help="dataset folder for real samples (default: synthetic)")
+    parser.add_argument("--batch-sizes", type=int, nargs="+", default=[1, 2, 4])
+    parser.add_argument("--decoders", nargs="+", default=["sparse"], choices=("sparse", "dense"))
+    parser.add_argument("--steps", type=int, default=4)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--no-deterministic", action="store_true",
+                        help="torch's default kernels (simnav train uses deterministic ones)")
+    parser.add_argument("--tiny", action="store_true", help="also the tiny preset (synthetic data)")
+    args = parser.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    torch.set_num_threads(args.threads)
+    torch.use_deterministic_algorithms(not args.no_deterministic, warn_only=True)
+    rows = run(args.model, args.data, args.batch_sizes, args.decoders, args.steps)
+    if args.tiny:
+        rows += run("tiny", None, args.batch_sizes, args.decoders, args.steps)
+    print(f"Training throughput ({machine()}; deterministic kernels: {not args.no_deterministic}; "
+          f"data: {args.data or 'synthetic'}; median of {args.steps} steps after a warm-up)\n")
+    print(markdown_table(["preset", "input", "decoder", "batch", "s/step (median)", "s/step (best)",
+                          "samples/s"], rows))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,269 @@
+"""`simnav eval`: the SGBM pipeline and StereoVoxelNet (dense and sparse decoder) on the same dataset frames.
+
+The result is a table like the paper's Table III: IoU and Chamfer distance per octree level, executed MACs,
+parameters and CPU milliseconds per frame, written as results.md and results.json. Conventions (paper, facts file
+section 6): IoU per sample on binary grids with +1 smoothing, averaged over samples; Chamfer distance in m^2
+(squared nearest-neighbour distances, mean per cloud, both directions summed) over the voxel centres, averaged
+over the samples where it is defined; a sample with exactly one empty cloud has no CD and is counted instead.
+
+Every method sees exactly the frames a robot would: the stored left/right PNGs (after the sensor model) and the
+dataset's camera; the ground truth is the stored occupancy pyramid.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import platform
+import statistics
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from simnav.config import SgbmConfig, to_dict
+from simnav.data.layout import DEPTH_SCALE_PER_M, SPLITS, DatasetError, read_png, read_pyramid_npz, sample_paths
+from simnav.errors import ConfigError
+from simnav.io import atomic_output_dir
+from simnav.perception.base import Perceiver
+from simnav.perception.metrics import evaluate_pyramid
+from simnav.perception.network_backend import StereoVoxelNetPerceiver, shipped_checkpoint
+from simnav.perception.sgbm import SgbmPerceiver
+from simnav.perception.stereovoxelnet import load_checkpoint
+from simnav.training.data import calib_camera, calib_grid, check_dataset_fits, open_split, subset_indices
+from simnav.types import CameraModel, StereoFrame
+from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec
+
+log = logging.getLogger(__name__)
+
+METHODS = ("sgbm", "network_dense", "network_sparse")
+LABELS = {"sgbm": "SGBM pipeline (OpenCV StereoSGBM)", "network_dense": "StereoVoxelNet, dense decoder",
+          "network_sparse": "StereoVoxelNet, sparse decoder"}
+
+
+def load_frame(root: Path, sid: str, camera: CameraModel, n_voxels: int,
+               grid: VoxelGridSpec) -> tuple[StereoFrame, OccupancyPyramid]:
+    """One stored sample as the StereoFrame a perceiver takes and its ground-truth pyramid.
+
+    Raises:
+        DatasetError: naming the missing or corrupted file.
+    """
+    paths = {k: root / v for k, v in sample_paths(sid).items()}
+    left, right = read_png(paths["left"], "rgb"), read_png(paths["right"], "rgb")
+    if left.shape != (camera.height_px, camera.width_px, 3) or right.shape != left.shape:
+        raise DatasetError(f"{paths['left']}: size {left.shape[:2]} / {right.shape[:2]} differs from the calib's "
+                           f"{camera.height_px}x{camera.width_px}")
+    depth_m = read_png(paths["depth"], "u16").astype(np.float32) / DEPTH_SCALE_PER_M
+    depth_m[depth_m <= 0] = camera.far_m  # the PNG stores 0 where nothing was hit; a StereoFrame holds far_m
+    gt = read_pyramid_npz(paths["occupancy"], n_voxels)
+    frame = StereoFrame(left, right, depth_m, np.full(depth_m.shape, -1, np.int32), camera, np.eye(4), np.eye(4))
+    return frame, OccupancyPyramid(grid, tuple(g.astype(np.float32) for g in gt))
+
+
+@dataclass
+class _Tally:
+    """Running sums of one method's metrics."""
+
+    iou: list[list[float]] = field(default_factory=lambda: [[] for _ in range(NUM_LEVELS)])
+    cd: list[list[float]] = field(default_factory=lambda: [[] for _ in range(NUM_LEVELS)])
+    pred_empty: list[int] = field(default_factory=lambda: [0] * NUM_LEVELS)
+    gt_empty: list[int] = field(default_factory=lambda: [0] * NUM_LEVELS)
+    both_empty: list[int] = field(default_factory=lambda: [0] * NUM_LEVELS)
+    cd_undefined: list[int] = field(default_factory=lambda: [0] * NUM_LEVELS)
+    ms: list[float] = field(default_factory=list)
+    macs: list[int] = field(default_factory=list)
+
+    def add(self, pred: OccupancyPyramid, gt: OccupancyPyramid, threshold: float, ms: float, macs: int) -> None:
+        for i, m in enumerate(evaluate_pyramid(pred, gt, threshold)):
+            self.iou[i].append(m.iou)
+            self.pred_empty[i] += int(m.chamfer.pred_empty)
+            self.gt_empty[i] += int(m.chamfer.gt_empty)
+            self.both_empty[i] += int(m.chamfer.pred_empty and m.chamfer.gt_empty)
+            if m.chamfer.defined:
+                self.cd[i].append(m.chamfer.value_m2)
+            else:
+                self.cd_undefined[i] += 1
+        self.ms.append(ms)
+        self.macs.append(macs)
+
+    def summary(self) -> dict[str, Any]:
+        levels = []
+        for i in range(NUM_LEVELS):
+            levels.append({"level": i + 1, "iou": _mean(self.iou[i]), "cd_m2": _mean(self.cd[i]),
+                           "cd_samples": len(self.cd[i]), "cd_undefined": self.cd_undefined[i],
+                           "pred_empty": self.pred_empty[i], "gt_empty": self.gt_empty[i],
+                           "both_empty": self.both_empty[i]})
+        ms = self.ms
+        return {"levels": levels, "frames": len(ms),
+                "ms_per_frame": {"mean": _mean(ms), "median": statistics.median(ms) if ms else None,
+                                 "p90": float(np.percentile(ms, 90)) if ms else None},
+                "macs_per_frame": _mean([float(v) for v in self.macs]) if any(self.macs) else None}
+
+
+def _mean(values: Sequence[float]) -> float | None:
+    return float(np.mean(values)) if len(values) else None
+
+
+@dataclass(frozen=True)
+class EvalReport:
+    """What `evaluate` wrote and found."""
+
+    out_dir: Path
+    results: dict[str, Any]
+
+
+def _network(checkpoint: Path, camera: CameraModel, mode: str, root: Path, calib: dict[str, Any],
+             grid: VoxelGridSpec) -> tuple[StereoVoxelNetPerceiver, int]:
+    ckpt = load_checkpoint(checkpoint, expected_camera=camera)
+    check_dataset_fits(root, calib, ckpt.config, f"of checkpoint {checkpoint}")
+    params = sum(p.numel() for p in ckpt.model.parameters())
+    ckpt.model.set_decoder_mode(mode)
+    return StereoVoxelNetPerceiver(ckpt.model, grid), params
+
+
+def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", checkpoint: Path | str | None = None,
+             num: int | None = None, skip_bad: bool = False, sgbm: SgbmConfig | None = None, threads: int = 2,
+             threshold: float = 0.5, allow_incomplete: bool = False, progress: bool = False) -> EvalReport:
+    """Run SGBM and the network (dense and sparse) on the same frames and write results.md / results.json.
+
+    Args:
+        data_dir: a simnav dataset folder.
+        out_dir: where results.md and results.json go (written atomically; created if needed).
+        split: "train", "val", "test" or "all".
+        checkpoint: weights-only network checkpoint; None = the shipped simnav/weights/stereovoxelnet-sim.pt.
+        num: evaluate this many frames spread evenly over the split (None = all).
+        skip_bad: a missing or corrupted sample is skipped and listed (else: DatasetError naming the file).
+        sgbm: SGBM settings (default: simnav's SgbmConfig).
+        threads: torch intra-op threads for the network (CPU ms are measured with these).
+        threshold: occupancy probability counted as occupied.
+        allow_incomplete: read a dataset that is still being generated.
+        progress: tqdm bar on stderr.
+
+    Raises:
+        DatasetError: not a dataset, empty split, a bad sample (unless skip_bad).
+        ConfigError / CheckpointError: no checkpoint, or one made for another camera, ROI or input size.
+    """
+    root = Path(data_dir)
+    if split not in (*SPLITS, "all"):
+        raise ConfigError(f"--split {split!r}: choose one of {', '.join(SPLITS)} or all")
+    dataset = open_split(root, split, "raise", allow_incomplete)
+    if dataset is None:
+        raise DatasetError(f"dataset {root}: the {split} split holds no samples")
+    calib = dataset.calib
+    camera, grid = calib_camera(calib), calib_grid(calib)
+    path = Path(checkpoint) if checkpoint is not None else shipped_checkpoint()
+    if not path.is_file():
+        raise ConfigError(f"checkpoint {path} not found; train one with `simnav train` and export it, or pass "
+                          "--checkpoint PATH")
+    torch.set_num_threads(threads)
+    dense, params = _network(path, camera, "dense", root, calib, grid)
+    sparse, _ = _network(path, camera, "sparse", root, calib, grid)
+    perceivers: dict[str, Perceiver] = {"sgbm": SgbmPerceiver(grid, sgbm or SgbmConfig()),
+                                        "network_dense": dense, "network_sparse": sparse}
+    ids = [dataset.ids[i] for i in subset_indices(len(dataset), num or 0)]
+    tallies = {m: _Tally() for m in METHODS}
+    skipped: list[dict[str, str]] = []
+    warmed = False
+    from tqdm import tqdm
+
+    for sid in tqdm(ids, desc="eval", unit="frame", disable=not progress):
+        try:
+            frame, gt = load_frame(root, sid, camera, dataset.n_voxels, grid)
+        except DatasetError as exc:
+            if not skip_bad:
+                raise DatasetError(f"{exc} (pass --skip-bad to skip bad samples)") from None
+            log.warning("skipping sample %s: %s", sid, exc)
+            skipped.append({"id": sid, "error": str(exc)})
+            continue
+        if not warmed:
+            # The first call of each network pays for lazy allocations and kernel selection: not a frame's cost.
+            for name in ("network_dense", "network_sparse"):
+                perceivers[name].infer(frame, NUM_LEVELS)
+            warmed = True
+        for name, perceiver in perceivers.items():
+            t0 = time.perf_counter()
+            pred, record = perceiver.infer(frame, NUM_LEVELS)
+            ms = (time.perf_counter() - t0) * 1e3
+            tallies[name].add(pred, gt, threshold, ms, record.macs)
+    evaluated = len(ids) - len(skipped)
+    if evaluated == 0:
+        raise DatasetError(f"dataset {root}: no frame of the {split} split could be read; first error: "
+                           f"{skipped[0]['error'] if skipped else 'none'}")
+    methods = {name: {"label": LABELS[name], **tallies[name].summary(),
+                      "parameters": None if name == "sgbm" else params} for name in METHODS}
+    ckpt_extra = load_checkpoint(path).extra
+    results = {
+        "dataset": str(root.resolve()), "split": split, "frames": evaluated, "requested_frames": len(ids),
+        "skipped": skipped, "checkpoint": str(path.resolve()),
+        "checkpoint_training": {k: ckpt_extra.get(k) for k in ("step", "epoch", "samples_seen", "command")
+                                if k in ckpt_extra},
+        "threshold": threshold, "threads": threads, "sgbm": to_dict(sgbm or SgbmConfig()),
+        "machine": {"processor": platform.processor() or platform.machine(), "cpus": torch.get_num_threads(),
+                    "torch": torch.__version__, "platform": platform.platform()},
+        "conventions": {"iou": "per-sample smoothed IoU (|P and G| + 1) / (|P or G| + 1) of binary grids, mean "
+                               "over frames",
+                        "cd_m2": "squared NN distances between voxel centres, mean per cloud, both directions "
+                                 "summed (m^2); mean over the frames where it is defined (no cloud empty, or both "
+                                 "empty = 0)",
+                        "macs": "executed conv/linear MACs per frame (simnav.perception.stereovoxelnet.macs); "
+                                "SGBM is not counted (N/A as in the paper)",
+                        "ms_per_frame": f"wall time of Perceiver.infer on the CPU with {threads} torch threads, "
+                                        "preprocessing included, first network call excluded"},
+        "methods": methods,
+    }
+    out = Path(out_dir)
+    with atomic_output_dir(out) as staging:
+        (staging / "results.json").write_text(json.dumps(results, indent=2, allow_nan=False,
+                                                         default=_json_default) + "\n")
+        (staging / "results.md").write_text(format_results(results))
+    return EvalReport(out, results)
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def _fmt(value: float | None, digits: int = 3) -> str:
+    return "n/a" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
+
+
+def format_results(results: dict[str, Any]) -> str:
+    """results.md: the Table-III-like comparison, one row per method and level, then the empty-cloud counts."""
+    n = results["frames"]
+    lines = [f"# Occupancy from stereo: SGBM vs StereoVoxelNet ({results['split']} split, {n} frames)", "",
+             f"Dataset `{results['dataset']}`; checkpoint `{results['checkpoint']}`.", "",
+             "| Method | Level | Grid | CD (m^2) ↓ | IoU ↑ | MACs ↓ | Parameters ↓ | CPU ms/frame ↓ |",
+             "|---|---|---|---|---|---|---|---|"]
+    for m in results["methods"].values():
+        macs = "N/A" if m["macs_per_frame"] is None else f"{m['macs_per_frame'] / 1e9:.2f} G"
+        params = "N/A" if m["parameters"] is None else f"{m['parameters'] / 1e6:.2f} M"
+        ms = m["ms_per_frame"]
+        for lv in m["levels"]:
+            g = 8 * 2 ** (lv["level"] - 1)
+            first = lv["level"] == 1
+            lines.append(f"| {m['label'] if first else ''} | {lv['level']} | {g}^3 | {_fmt(lv['cd_m2'])} | "
+                         f"{_fmt(lv['iou'])} | {macs if first else ''} | {params if first else ''} | "
+                         f"{(_fmt(ms['median'], 1) + ' (median)') if first else ''} |")
+    lines += ["", "Empty point clouds per level (frames): a Chamfer distance is undefined when exactly one cloud is "
+              "empty; those frames are left out of the CD mean and counted here.", "",
+              "| Method | Level | empty prediction | empty ground truth | both empty | CD undefined | CD frames |",
+              "|---|---|---|---|---|---|---|"]
+    for m in results["methods"].values():
+        for lv in m["levels"]:
+            lines.append(f"| {m['label'] if lv['level'] == 1 else ''} | {lv['level']} | {lv['pred_empty']} | "
+                         f"{lv['gt_empty']} | {lv['both_empty']} | {lv['cd_undefined']} | {lv['cd_samples']} |")
+    c = results["conventions"]
+    lines += ["", "Conventions:", f"- IoU: {c['iou']}.", f"- CD: {c['cd_m2']}.", f"- MACs: {c['macs']}.",
+              f"- CPU ms: {c['ms_per_frame']}; mean and p90 in results.json. Machine: "
+              f"{results['machine']['processor']}, torch {results['machine']['torch']}."]
+    if results["skipped"]:
+        lines += ["", f"Skipped {len(results['skipped'])} bad sample(s):"]
+        lines += [f"- {s['id']}: {s['error']}" for s in results["skipped"]]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,176 @@
+"""Training checkpoints: everything a killed run needs to continue exactly, and the weights-only export.
+
+A training checkpoint (format "simnav-train/1") is a plain dict that `torch.load(weights_only=True)` accepts:
+
+    model_config, camera         the network's shapes and the rig it is trained for (plain dicts)
+    state_dict                   model weights and BatchNorm statistics
+    optimizer, scheduler         Adam and LambdaLR state_dicts
+    epoch, batch_in_epoch, step  where the sampler stands: the next batch is batch `batch_in_epoch` of `epoch`
+    samples_seen, best_val_loss, wall_s
+    rng                          torch (and CUDA), numpy and python generator states
+    training_config, dataset     the resolved TrainingConfig and the dataset fingerprint (simnav.training.data)
+    command, preset, history     how the run was started, its model preset, the last validation results
+
+Files are written through a temporary file and a rename, so a kill while saving leaves the previous checkpoint.
+"""
+
+from __future__ import annotations
+
+import io
+import random
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from simnav.config import replace
+from simnav.errors import ConfigError
+from simnav.io import atomic_write_bytes
+from simnav.perception.stereovoxelnet import CheckpointError, StereoVoxelNetConfig, build_model, save_checkpoint
+from simnav.types import CameraModel
+
+FORMAT = "simnav-train/1"
+
+
+def rng_state() -> dict[str, Any]:
+    """The process-global generator states (torch, CUDA, numpy, python) as checkpoint-safe data.
+
+    simnav itself draws from explicit generators only; the global states are saved so that third-party code
+    (and torch's own defaults) continue identically after a resume.
+    """
+    np_state = np.random.get_state()  # noqa: NPY002 - saving, not drawing
+    state: dict[str, Any] = {
+        "torch": torch.get_rng_state(),
+        "numpy": {"key": torch.from_numpy(np_state[1].astype(np.int64)), "pos": int(np_state[2]),
+                  "has_gauss": int(np_state[3]), "cached_gaussian": float(np_state[4])},
+        "python": [random.getstate()[0], list(random.getstate()[1]), random.getstate()[2]],
+    }
+    if torch.cuda.is_available():
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def set_rng_state(state: dict[str, Any]) -> None:
+    """Restore what `rng_state` saved."""
+    torch.set_rng_state(state["torch"])
+    n = state["numpy"]
+    np.random.set_state(("MT19937", n["key"].numpy().astype(np.uint32), n["pos"], n["has_gauss"],  # noqa: NPY002
+                         n["cached_gaussian"]))
+    version, internal, gauss = state["python"]
+    random.setstate((version, tuple(internal), gauss))
+    if "cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+
+
+def camera_dict(camera: CameraModel) -> dict[str, float | int]:
+    """A CameraModel as plain numbers."""
+    return {k: (int(v) if isinstance(v, int) else float(v)) for k, v in camera.as_dict().items()}
+
+
+def save_training_state(path: Path | str, payload: dict[str, Any]) -> Path:
+    """Write a training checkpoint atomically; `payload` holds the keys listed in the module docstring.
+
+    Tensors are moved to the CPU first so a CUDA run's checkpoint loads anywhere.
+    """
+    path = Path(path)
+    data = {"format": FORMAT, **_to_cpu(payload)}
+    buffer = io.BytesIO()
+    torch.save(data, buffer)
+    atomic_write_bytes(path, buffer.getvalue())
+    return path
+
+
+def _to_cpu(value: Any) -> Any:
+    if isinstance(value, torch.Tensor):
+        return value.detach().cpu().clone()
+    if isinstance(value, dict):
+        return {k: _to_cpu(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(_to_cpu(v) for v in value)
+    return value
+
+
+def load_training_state(path: Path | str) -> dict[str, Any]:
+    """Read a training checkpoint with the safe unpickler.
+
+    Raises:
+        CheckpointError: missing, unreadable, or not a training checkpoint (one line).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"training checkpoint {path} not found")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - any unpickling failure means the file is not ours or corrupt
+        raise CheckpointError(f"training checkpoint {path} cannot be read ({type(exc).__name__}: {exc})"
+                              .splitlines()[0]) from None
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
+        hint = " (a weights-only checkpoint cannot be resumed)" if found == "simnav-stereovoxelnet/1" else ""
+        raise CheckpointError(f"{path} is not a {FORMAT} training checkpoint (format {found!r}){hint}")
+    return payload
+
+
+def stored_model_config(payload: dict[str, Any], path: Path | str) -> StereoVoxelNetConfig:
+    """The model config saved in a training checkpoint.
+
+    Raises:
+        CheckpointError: the stored config is invalid.
+    """
+    try:
+        return replace(StereoVoxelNetConfig(), **payload["model_config"])
+    except (ConfigError, KeyError, TypeError) as exc:
+        raise CheckpointError(f"training checkpoint {path} has an invalid model config: {exc}") from None
+
+
+@dataclass(frozen=True)
+class ExportReport:
+    """What `export_weights` wrote."""
+
+    path: Path
+    size_bytes: int
+    step: int
+    epoch: int
+
+
+def export_weights(training_checkpoint: Path | str, path: Path | str,
+                   extra: dict[str, Any] | None = None) -> ExportReport:
+    """Write the weights-only checkpoint that perception loads (simnav.perception.stereovoxelnet.save_checkpoint).
+
+    No optimizer or RNG state: fp32 weights of the sim preset are about 15 MB. The training metadata
+    (dataset fingerprint, steps, epochs, command, model preset, last validation) goes into `extra`.
+
+    Args:
+        training_checkpoint: a "simnav-train/1" file (checkpoints/best.pt or last.pt of a run).
+        path: output file, written atomically.
+        extra: more metadata to store (JSON-like values).
+
+    Raises:
+        CheckpointError: the training checkpoint is unreadable or its weights do not fit its config.
+    """
+    payload = load_training_state(training_checkpoint)
+    config = stored_model_config(payload, training_checkpoint)
+    model = build_model(config, seed=None)
+    try:
+        model.load_state_dict(payload["state_dict"])
+    except RuntimeError as exc:
+        raise CheckpointError(f"{training_checkpoint}: weights do not fit the network: "
+                              f"{str(exc).splitlines()[0]}") from None
+    camera = CameraModel(**payload["camera"])
+    metadata = {
+        "source": str(Path(training_checkpoint).resolve()),
+        "step": int(payload["step"]),
+        "epoch": int(payload["epoch"]),
+        "samples_seen": int(payload["samples_seen"]),
+        "dataset": dict(payload.get("dataset", {})),
+        "command": str(payload.get("command", "")),
+        "preset": str(payload.get("preset", "")),
+        "training_config": dict(payload.get("training_config", {})),
+        "best_val_loss": payload.get("best_val_loss"),
+        "validation": payload.get("history", {}).get("last_val", {}),
+        **dict(extra or {}),
+    }
+    out = save_checkpoint(path, model, config, camera, metadata)
+    return ExportReport(out, out.stat().st_size, metadata["step"], metadata["epoch"])

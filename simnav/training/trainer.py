@@ -1,0 +1,556 @@
+"""`simnav train`: StereoVoxelNet on a simnav dataset with exact resume, validation, logs and checkpoints.
+
+Outputs in the run folder:
+    training.yaml, model.yaml   the resolved TrainingConfig and model config
+    run.json                    command, dataset fingerprint, device, threads
+    train_log.csv               one row per logged step: loss and soft IoU per level, lr, samples/s
+    val_log.csv                 one row per validation: loss, IoU and Chamfer distance per level, empty clouds
+    curves.png                  training loss and validation IoU against steps
+    checkpoints/last.pt         the latest training state (every `checkpoint_every_steps`, at each epoch end
+                                and when the run stops), resumable with `--resume`
+    checkpoints/best.pt         the training state with the lowest validation loss
+    checkpoints/epoch-NNN.pt    the state after each epoch (optional)
+
+Resume is exact: model, Adam, scheduler, sampler position (epoch, batch) and generator states are restored, so
+N steps, a stop and M more steps give bit-identical weights to N + M steps in one go (same device and threads).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import dataclasses
+import json
+import logging
+import math
+import signal
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch.utils.data import DataLoader, Subset
+
+from simnav.config import save_config, to_dict
+from simnav.data.dataset import SimStereoDataset
+from simnav.errors import ConfigError
+from simnav.io import atomic_write_bytes
+from simnav.perception.metrics import evaluate_pyramid
+from simnav.perception.stereovoxelnet import (
+    CheckpointError,
+    StereoVoxelNet,
+    StereoVoxelNetConfig,
+    build_model,
+    load_model_config,
+)
+from simnav.training.config import TrainingConfig, config_from_dict
+from simnav.training.data import (
+    EpochBatchSampler,
+    calib_camera,
+    check_dataset_fits,
+    dataset_fingerprint,
+    epoch_seed,
+    make_loader,
+    open_split,
+    subset_indices,
+)
+from simnav.training.loss import LossOutput, octree_iou_loss
+from simnav.training.plots import plot_training_curves
+from simnav.training.state import (
+    camera_dict,
+    load_training_state,
+    rng_state,
+    save_training_state,
+    set_rng_state,
+    stored_model_config,
+)
+from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec
+
+log = logging.getLogger(__name__)
+
+TRAIN_LOG = "train_log.csv"
+VAL_LOG = "val_log.csv"
+LEVELS = tuple(range(1, NUM_LEVELS + 1))
+TRAIN_COLUMNS = ("step", "epoch", "batch", "loss", *(f"loss_l{lv}" for lv in LEVELS),
+                 *(f"soft_iou_l{lv}" for lv in LEVELS), "lr", "samples_per_s", "wall_s")
+VAL_COLUMNS = ("step", "epoch", "kind", "samples", "loss", *(f"iou_l{lv}" for lv in LEVELS),
+               *(f"cd_l{lv}" for lv in LEVELS), *(f"cd_undefined_l{lv}" for lv in LEVELS),
+               "pred_empty_l4", "gt_empty_l4", "seconds")
+# Model config fields that only choose how the weights run; a resumed checkpoint may differ in them.
+_RUNTIME_FIELDS = ("decoder", "threshold", "channels_last")
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# One step and one validation
+# ---------------------------------------------------------------------------------------------------------------
+
+
+def train_step(model: StereoVoxelNet, optimizer: torch.optim.Optimizer, batch: dict[str, Any],
+               weights: Sequence[float], device: torch.device, grad_clip_norm: float = 0.0) -> LossOutput:
+    """One optimizer update on one batch.
+
+    Args:
+        model: the network in train mode; a sparse decoder is gated by the batch's ground truth of levels
+            1..3 (teacher forcing), a dense one decodes everything.
+        optimizer: its optimizer.
+        batch: collated dataset items: "left", "right" (B, 3, H, W) normalised; "voxel_grid" list of 4
+            (B, g, g, g) 0/1 grids, coarse to fine.
+        weights: loss weight per level.
+        device: where the model lives.
+        grad_clip_norm: clip the global gradient norm to this (0 = no clipping).
+
+    Returns:
+        The loss of this batch (before the update).
+    """
+    left = batch["left"].to(device, non_blocking=True)
+    right = batch["right"].to(device, non_blocking=True)
+    grids = [g.to(device, non_blocking=True) for g in batch["voxel_grid"]]
+    masks = [g > 0.5 for g in grids[:NUM_LEVELS - 1]] if model.decoder_mode == "sparse" else None
+    out = model(left, right, NUM_LEVELS, masks)
+    loss = octree_iou_loss(out.probabilities, grids, weights)
+    optimizer.zero_grad(set_to_none=True)
+    loss.total.backward()
+    if grad_clip_norm > 0:
+        torch.nn.utils.clip_grad_norm_(model.parameters(), grad_clip_norm)
+    optimizer.step()
+    return loss
+
+
+@dataclass
+class ValResult:
+    """Validation of the network on some samples, in the deployed way (its own predictions gate the octree).
+
+    Attributes:
+        step, epoch: when it ran (optimizer steps done, epochs done).
+        kind: "subset" (periodic) or "epoch" (end of epoch).
+        samples: samples evaluated.
+        loss: the weighted soft-IoU loss, averaged over batches.
+        iou: mean per-sample smoothed IoU of the binarised prediction per level (paper convention).
+        cd_m2: mean Chamfer distance per level (m^2) over samples where it is defined.
+        cd_undefined: per level, samples where exactly one cloud was empty (CD undefined, left out of the mean).
+        pred_empty, gt_empty: per level, samples with an empty predicted / ground-truth cloud.
+        seconds: wall time.
+    """
+
+    step: int
+    epoch: int
+    kind: str
+    samples: int
+    loss: float
+    iou: tuple[float, ...]
+    cd_m2: tuple[float, ...]
+    cd_undefined: tuple[int, ...]
+    pred_empty: tuple[int, ...]
+    gt_empty: tuple[int, ...]
+    seconds: float
+
+    def row(self) -> dict[str, Any]:
+        """The val_log.csv row."""
+        row: dict[str, Any] = {"step": self.step, "epoch": self.epoch, "kind": self.kind, "samples": self.samples,
+                               "loss": f"{self.loss:.6f}", "pred_empty_l4": self.pred_empty[-1],
+                               "gt_empty_l4": self.gt_empty[-1], "seconds": f"{self.seconds:.1f}"}
+        for lv, iou, cd, und in zip(LEVELS, self.iou, self.cd_m2, self.cd_undefined, strict=True):
+            row[f"iou_l{lv}"], row[f"cd_l{lv}"], row[f"cd_undefined_l{lv}"] = f"{iou:.5f}", f"{cd:.5f}", und
+        return row
+
+    def summary(self) -> dict[str, Any]:
+        """JSON data for checkpoints and reports."""
+        return dataclasses.asdict(self)
+
+
+def validate(model: StereoVoxelNet, dataset: torch.utils.data.Dataset, indices: Sequence[int], cfg: TrainingConfig,
+             device: torch.device, grid: VoxelGridSpec, step: int = 0, epoch: int = 0, kind: str = "subset",
+             should_stop: Callable[[], bool] = lambda: False) -> ValResult | None:
+    """Loss, IoU and Chamfer distance per level on `indices` of `dataset`, decoder in `cfg.val_decoder` mode.
+
+    The model's train/eval mode and decoder mode are restored afterwards; nothing it computes touches the
+    weights, BatchNorm statistics or any generator, so validating does not change the training run.
+
+    Returns:
+        The result, or None when `should_stop()` turned true in between (the run is being stopped).
+    """
+    t0 = time.perf_counter()
+    was_training, mode = model.training, model.decoder_mode
+    model.eval()
+    model.set_decoder_mode(cfg.val_decoder)
+    loader = DataLoader(Subset(dataset, list(indices)), batch_size=cfg.val_batch_size, shuffle=False, num_workers=0)
+    n_levels = NUM_LEVELS
+    iou_sum = [0.0] * n_levels
+    cd_sum = [0.0] * n_levels
+    cd_count = [0] * n_levels
+    undefined = [0] * n_levels
+    pred_empty = [0] * n_levels
+    gt_empty = [0] * n_levels
+    loss_sum, batches, samples = 0.0, 0, 0
+    try:
+        with torch.inference_mode():
+            for batch in loader:
+                if should_stop():
+                    return None
+                out = model(batch["left"].to(device), batch["right"].to(device), NUM_LEVELS)
+                grids = [g.to(device) for g in batch["voxel_grid"]]
+                loss_sum += float(octree_iou_loss(out.probabilities, grids, cfg.level_weights).total)
+                batches += 1
+                for b in range(len(batch["id"])):
+                    pred = OccupancyPyramid(grid, tuple(p[b].float().cpu().numpy() for p in out.probabilities))
+                    gt = OccupancyPyramid(grid, tuple(g[b].cpu().numpy() for g in grids))
+                    for i, m in enumerate(evaluate_pyramid(pred, gt, cfg.threshold)):
+                        iou_sum[i] += m.iou
+                        pred_empty[i] += int(m.chamfer.pred_empty)
+                        gt_empty[i] += int(m.chamfer.gt_empty)
+                        if m.chamfer.defined:
+                            cd_sum[i] += m.chamfer.value_m2
+                            cd_count[i] += 1
+                        else:
+                            undefined[i] += 1
+                    samples += 1
+    finally:
+        model.set_decoder_mode(mode)
+        model.train(was_training)
+    return ValResult(step, epoch, kind, samples, loss_sum / max(batches, 1),
+                     tuple(s / max(samples, 1) for s in iou_sum),
+                     tuple(s / c if c else math.nan for s, c in zip(cd_sum, cd_count, strict=True)),
+                     tuple(undefined), tuple(pred_empty), tuple(gt_empty), time.perf_counter() - t0)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Run bookkeeping
+# ---------------------------------------------------------------------------------------------------------------
+
+
+@dataclass
+class TrainResult:
+    """What a `train` call did.
+
+    Attributes:
+        out_dir: the run folder.
+        step: optimizer steps done in total (including those before a resume).
+        epoch: completed epochs.
+        steps_this_call: steps this call ran.
+        samples_per_s: training throughput of this call (samples / wall second, data loading included).
+        best_val_loss: lowest validation loss so far (None without validation).
+        last_val: the latest validation.
+        interrupted: stopped by SIGINT / SIGTERM (the state was saved).
+        last_checkpoint: checkpoints/last.pt.
+        best_checkpoint: checkpoints/best.pt, if written.
+    """
+
+    out_dir: Path
+    step: int
+    epoch: int
+    steps_this_call: int
+    samples_per_s: float
+    best_val_loss: float | None
+    last_val: ValResult | None
+    interrupted: bool
+    last_checkpoint: Path
+    best_checkpoint: Path | None = None
+
+
+class _StopFlag:
+    """Turns SIGINT / SIGTERM into a request to stop after the current step (a second signal stops at once).
+
+    A signal arriving in the middle of `optimizer.step()` would otherwise leave half-updated weights; the loop
+    checks the flag between steps and saves a consistent state. Handlers are installed only in the main thread
+    and restored on exit.
+    """
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    def __call__(self) -> bool:
+        return self.requested
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        log.warning("signal %d: stopping after the current step (send it again to stop at once)", signum)
+
+    @contextlib.contextmanager
+    def installed(self) -> Iterator[_StopFlag]:
+        if threading.current_thread() is not threading.main_thread():
+            yield self
+            return
+        previous = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield self
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+
+
+class _CsvLog:
+    """An append-only CSV file whose rows after a given step are dropped when a run resumes."""
+
+    def __init__(self, path: Path, columns: Sequence[str], keep_until_step: int | None) -> None:
+        self.path = path
+        self.columns = list(columns)
+        if keep_until_step is None or not path.is_file():
+            atomic_write_bytes(path, (",".join(self.columns) + "\n").encode())
+        else:
+            with path.open(newline="") as fh:
+                rows = [r for r in csv.DictReader(fh) if int(r["step"]) <= keep_until_step]
+            text = _csv_text(self.columns, rows)
+            atomic_write_bytes(path, text.encode())
+
+    def write(self, row: dict[str, Any]) -> None:
+        with self.path.open("a", newline="") as fh:
+            csv.DictWriter(fh, self.columns).writerow(row)
+
+
+def _csv_text(columns: list[str], rows: list[dict[str, Any]]) -> str:
+    import io
+
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, columns, extrasaction="ignore")
+    writer.writeheader()
+    writer.writerows(rows)
+    return buffer.getvalue()
+
+
+def resolve_device(choice: str) -> torch.device:
+    """"auto" -> CUDA when available, else CPU; "cuda" without a GPU is a ConfigError."""
+    if choice == "cuda" and not torch.cuda.is_available():
+        raise ConfigError("device: cuda requested but torch sees no CUDA device; use device=auto or cpu")
+    return torch.device("cuda" if choice in ("auto", "cuda") and torch.cuda.is_available() else "cpu")
+
+
+def lr_factor(cfg: TrainingConfig, total_steps: int) -> Callable[[int], float]:
+    """The schedule as a function of the number of steps done: warm-up, then constant / step / cosine."""
+
+    def factor(step: int) -> float:
+        warm = min(1.0, (step + 1) / cfg.warmup_steps) if cfg.warmup_steps else 1.0
+        if cfg.schedule == "step":
+            return warm * cfg.lr_gamma ** sum(step >= m for m in cfg.lr_milestones)
+        if cfg.schedule == "cosine":
+            t = min(1.0, step / max(total_steps, 1))
+            return warm * (cfg.lr_min_factor + (1 - cfg.lr_min_factor) * 0.5 * (1 + math.cos(math.pi * t)))
+        return warm
+
+    return factor
+
+
+def _check_resume_model(stored: StereoVoxelNetConfig, preset: StereoVoxelNetConfig, path: Path) -> None:
+    a, b = to_dict(stored), to_dict(preset)
+    diff = [f"{k} {a[k]!r} vs {b[k]!r}" for k in a if k not in _RUNTIME_FIELDS and a[k] != b[k]]
+    if diff:
+        raise CheckpointError(f"checkpoint {path} was trained with another model config ({'; '.join(diff)} "
+                              "[checkpoint vs preset]); resume with the preset it was made with")
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The training run
+# ---------------------------------------------------------------------------------------------------------------
+
+
+def train(data_dir: Path | str, model_preset: str, out_dir: Path | str, cfg: TrainingConfig | None = None,
+          resume: Path | str | None = None, command: str = "",
+          model_overrides: Sequence[str] = ()) -> TrainResult:
+    """Train (or resume training) StereoVoxelNet on a simnav dataset.
+
+    Args:
+        data_dir: dataset folder (simnav.data.layout); its calib.json must match the model preset.
+        model_preset: configs/models/NAME.yaml name or a YAML path (e.g. "sim").
+        out_dir: run folder (created); one holding a run is refused unless that run is resumed.
+        cfg: training settings; None = the defaults, or the resumed checkpoint's settings.
+        resume: a training checkpoint (checkpoints/last.pt or best.pt) to continue from.
+        command: the command line, stored in checkpoints and run.json.
+        model_overrides: `key=value` overrides of the model preset.
+
+    Returns:
+        TrainResult.
+
+    Raises:
+        DatasetError: not a dataset, incomplete (unless cfg.allow_incomplete), a bad sample (on_error=raise).
+        ConfigError: the dataset does not fit the model preset, bad settings, or out_dir holds another run.
+        CheckpointError: the checkpoint to resume is unreadable or was made for another model.
+    """
+    root, out = Path(data_dir), Path(out_dir)
+    # Everything is checked before the run folder is touched: a refused run writes nothing.
+    model_cfg = load_model_config(model_preset, list(model_overrides))
+    if model_cfg.decoder == "straight":
+        raise ConfigError(f"model preset {model_preset}: the straight decoder has no octree levels to train with "
+                          "the level-weighted loss; use a dense or sparse preset")
+    payload: dict[str, Any] | None = None
+    if resume is not None:
+        payload = load_training_state(resume)
+        stored = stored_model_config(payload, resume)
+        _check_resume_model(stored, model_cfg, Path(resume))
+        if cfg is None:
+            cfg = config_from_dict(payload["training_config"])
+    cfg = cfg or TrainingConfig()
+    if resume is None and (out / "checkpoints" / "last.pt").is_file():
+        raise ConfigError(f"{out} already holds a training run; continue it with --resume "
+                          f"{out / 'checkpoints' / 'last.pt'} or choose another --out folder")
+    train_set = open_split(root, "train", cfg.on_error, cfg.allow_incomplete)
+    if train_set is None:
+        raise ConfigError(f"dataset {root}: the train split holds no samples")
+    check_dataset_fits(root, train_set.calib, model_cfg, model_preset)
+    val_set = open_split(root, cfg.val_split, cfg.on_error, cfg.allow_incomplete)
+    if val_set is None:
+        log.warning("dataset %s: the %s split holds no samples; training without validation", root, cfg.val_split)
+    EpochBatchSampler(len(train_set), cfg.batch_size, cfg.seed, 0)  # refuses a split smaller than one batch
+    fingerprint = dataset_fingerprint(root, train_set.ids)
+
+    device = resolve_device(cfg.device)
+    if device.type == "cpu":
+        torch.set_num_threads(cfg.threads)
+    deterministic_before = torch.are_deterministic_algorithms_enabled()
+    # Process-wide, restored on return. warn_only: an op without a deterministic kernel (some CUDA ones) warns
+    # instead of failing the run.
+    torch.use_deterministic_algorithms(cfg.deterministic, warn_only=True)
+    try:
+        return _train_loop(cfg, model_cfg, model_preset, root, out, device, payload, resume, command, train_set,
+                           val_set, fingerprint)
+    finally:
+        torch.use_deterministic_algorithms(deterministic_before)
+
+
+def _train_loop(cfg: TrainingConfig, model_cfg: StereoVoxelNetConfig, model_preset: str, root: Path, out: Path,
+                device: torch.device, payload: dict[str, Any] | None, resume: Path | str | None, command: str,
+                train_set: SimStereoDataset, val_set: SimStereoDataset | None,
+                fingerprint: dict[str, Any]) -> TrainResult:
+    """The body of `train` once every input has been checked."""
+    camera = calib_camera(train_set.calib)
+    model = build_model(model_cfg, seed=cfg.seed)
+    model.set_decoder_mode(cfg.decoder)
+    model.to(device).train()
+    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr, betas=(cfg.beta1, cfg.beta2),
+                                 weight_decay=cfg.weight_decay)
+    batches_per_epoch = len(train_set) // cfg.batch_size
+    planned = cfg.epochs * batches_per_epoch
+    total_steps = min(planned, cfg.max_steps) if cfg.max_steps else planned
+    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lr_factor(cfg, total_steps))
+    step, epoch, batch_in_epoch, samples_seen, wall_before = 0, 0, 0, 0, 0.0
+    best: float | None = None
+    history: dict[str, Any] = {}
+    if payload is None:
+        # simnav draws from explicit generators; seeding the default one covers any library code that does not.
+        torch.manual_seed(cfg.seed)
+    else:
+        try:
+            model.load_state_dict(payload["state_dict"])
+            optimizer.load_state_dict(payload["optimizer"])
+            scheduler.load_state_dict(payload["scheduler"])
+        except (RuntimeError, ValueError, KeyError) as exc:
+            raise CheckpointError(f"checkpoint {resume}: state does not fit this run: "
+                                  f"{str(exc).splitlines()[0]}") from None
+        step, epoch, batch_in_epoch = int(payload["step"]), int(payload["epoch"]), int(payload["batch_in_epoch"])
+        samples_seen, wall_before = int(payload["samples_seen"]), float(payload.get("wall_s", 0.0))
+        best = payload.get("best_val_loss")
+        history = dict(payload.get("history", {}))
+        set_rng_state(payload["rng"])
+        if payload.get("dataset", {}).get("ids_sha256") != fingerprint["ids_sha256"]:
+            log.warning("resuming on other training samples than the checkpoint's (%d now, %d then): the "
+                        "continuation is not the same as an uninterrupted run",
+                        fingerprint["num_samples"], payload.get("dataset", {}).get("num_samples", 0))
+        if batch_in_epoch >= batches_per_epoch:
+            epoch, batch_in_epoch = epoch + 1, 0
+
+    ckpt_dir = out / "checkpoints"
+    ckpt_dir.mkdir(parents=True, exist_ok=True)
+    save_config(cfg, out / "training.yaml")
+    save_config(model_cfg, out / "model.yaml")
+    run_info = {"command": command, "preset": model_preset, "dataset": fingerprint, "device": str(device),
+                "threads": torch.get_num_threads(), "train_samples": len(train_set),
+                "val_samples": len(val_set) if val_set is not None else 0, "batches_per_epoch": batches_per_epoch,
+                "resumed_from": str(resume) if resume else None, "resumed_at_step": step if resume else None}
+    atomic_write_bytes(out / "run.json", (json.dumps(run_info, indent=2) + "\n").encode())
+    keep = step if payload is not None else None
+    train_log = _CsvLog(out / TRAIN_LOG, TRAIN_COLUMNS, keep)
+    val_log = _CsvLog(out / VAL_LOG, VAL_COLUMNS, keep)
+    grid = model_cfg.grid()
+    val_subset = subset_indices(len(val_set), cfg.val_subset) if val_set is not None else []
+    val_full = subset_indices(len(val_set), cfg.val_max_samples) if val_set is not None else []
+    best_kind = "subset" if cfg.val_every_steps else "epoch"
+    last_path, best_path = ckpt_dir / "last.pt", ckpt_dir / "best.pt"
+    last_val: ValResult | None = None
+
+    def state(where: str) -> dict[str, Any]:
+        return {"model_config": to_dict(model_cfg), "camera": camera_dict(camera), "state_dict": model.state_dict(),
+                "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(), "epoch": epoch,
+                "batch_in_epoch": batch_in_epoch, "step": step, "samples_seen": samples_seen,
+                "best_val_loss": best, "wall_s": wall_before + (time.perf_counter() - t_start),
+                "rng": rng_state(), "training_config": to_dict(cfg), "dataset": fingerprint, "command": command,
+                "preset": model_preset, "history": history, "saved_at": where}
+
+    def run_validation(kind: str, indices: list[int], stop: _StopFlag) -> None:
+        nonlocal best, last_val
+        if val_set is None or not indices:
+            return
+        result = validate(model, val_set, indices, cfg, device, grid, step, epoch, kind, stop)
+        if result is None:
+            return
+        last_val = result
+        val_log.write(result.row())
+        history["last_val"] = result.summary()
+        log.info("validation (%s, %d samples) at step %d: loss %.4f, IoU %s, CD %s", kind, result.samples, step,
+                 result.loss, [round(v, 3) for v in result.iou], [round(v, 3) for v in result.cd_m2])
+        if kind == best_kind and (best is None or result.loss < best):
+            best = result.loss
+            history["best_val"] = result.summary()
+            save_training_state(best_path, state(f"best {kind} validation"))
+
+    def redraw() -> None:
+        try:
+            plot_training_curves(out)
+        except (OSError, ValueError) as exc:  # a plot must never stop a training run
+            log.warning("could not draw curves.png: %s", exc)
+
+    from tqdm import tqdm
+
+    t_start = time.perf_counter()
+    steps_this_call, interrupted = 0, False
+    stop = _StopFlag()
+    bar = tqdm(total=total_steps, initial=min(step, total_steps), unit="step", disable=not cfg.progress,
+               desc="train", dynamic_ncols=True)
+    with stop.installed(), bar:
+        while epoch < cfg.epochs and not (cfg.max_steps and step >= cfg.max_steps) and not stop():
+            sampler = EpochBatchSampler(len(train_set), cfg.batch_size, cfg.seed, epoch, batch_in_epoch)
+            loader = make_loader(train_set, sampler, cfg.num_workers, epoch_seed(cfg.seed, epoch),
+                                 pin_memory=device.type == "cuda")
+            t_prev = time.perf_counter()
+            for batch in loader:
+                loss = train_step(model, optimizer, batch, cfg.level_weights, device, cfg.grad_clip_norm)
+                loss_value = float(loss.total.detach())
+                lr = optimizer.param_groups[0]["lr"]
+                scheduler.step()
+                step, batch_in_epoch = step + 1, batch_in_epoch + 1
+                samples_seen += len(batch["id"])
+                steps_this_call += 1
+                now = time.perf_counter()
+                sps = len(batch["id"]) / max(now - t_prev, 1e-9)
+                t_prev = now
+                if step % cfg.log_every_steps == 0:
+                    row = {"step": step, "epoch": epoch, "batch": batch_in_epoch, "loss": f"{loss_value:.6f}",
+                           "lr": f"{lr:.6g}", "samples_per_s": f"{sps:.3f}",
+                           "wall_s": f"{wall_before + now - t_start:.1f}"}
+                    for lv, part, iou in zip(LEVELS, loss.level_loss, loss.level_iou, strict=False):
+                        row[f"loss_l{lv}"], row[f"soft_iou_l{lv}"] = f"{part:.6f}", f"{iou:.6f}"
+                    train_log.write(row)
+                    bar.set_postfix(loss=f"{loss_value:.4f}", sps=f"{sps:.2f}", epoch=epoch)
+                bar.update()
+                if cfg.val_every_steps and step % cfg.val_every_steps == 0:
+                    run_validation("subset", val_subset, stop)
+                if cfg.checkpoint_every_steps and step % cfg.checkpoint_every_steps == 0:
+                    save_training_state(last_path, state(f"step {step}"))
+                if cfg.plot_every_steps and step % cfg.plot_every_steps == 0:
+                    redraw()
+                if stop() or (cfg.max_steps and step >= cfg.max_steps):
+                    break
+            if batch_in_epoch >= batches_per_epoch:
+                epoch, batch_in_epoch = epoch + 1, 0
+                log.info("epoch %d done at step %d", epoch, step)
+                run_validation("epoch", val_full, stop)
+                if cfg.keep_epoch_checkpoints:
+                    save_training_state(ckpt_dir / f"epoch-{epoch:03d}.pt", state(f"epoch {epoch}"))
+        interrupted = stop()
+        save_training_state(last_path, state("interrupted" if interrupted else "end"))
+        redraw()
+    wall = time.perf_counter() - t_start
+    return TrainResult(out, step, epoch, steps_this_call, steps_this_call * cfg.batch_size / wall if wall > 0 else 0.0,
+                       best, last_val, interrupted, last_path, best_path if best_path.is_file() else None)

@@ -1,0 +1,174 @@
+"""simnav train / eval end to end on a tiny generated dataset and the tiny model preset (CPU, seeded)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from simnav.cli import run
+from simnav.config import SimnavConfig, load_config
+from simnav.data import DatasetError, generate_dataset
+from simnav.data.dataset import SimStereoDataset
+from simnav.errors import ConfigError
+from simnav.perception.stereovoxelnet import build_model, load_checkpoint, load_model_config
+from simnav.resources import configs_dir
+from simnav.training import (
+    TrainingConfig,
+    export_weights,
+    load_training_state,
+    octree_iou_loss,
+    soft_iou,
+    train,
+    train_step,
+)
+from simnav.training.evaluate import evaluate
+
+TINY_DATA = configs_dir() / "data" / "tiny.yaml"
+# The tiny data config at the tiny model's input (the encoder needs 128 rows) and the network's 64^3 ROI.
+NETWORK_SIZED = ("camera.height_px=128", "occupancy.n_voxels=64", "occupancy.voxel_size_m=0.1")
+
+
+def fast_config(**changes: object) -> TrainingConfig:
+    """Two samples a step, no workers or progress bar, validation on the test split (the tiny val split is empty)."""
+    base = TrainingConfig(batch_size=2, epochs=50, val_split="test", val_every_steps=0, val_batch_size=2,
+                          num_workers=0, progress=False, threads=2, checkpoint_every_steps=0,
+                          keep_epoch_checkpoints=False, plot_every_steps=0)
+    return dataclasses.replace(base, **changes)
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("data") / "tiny"
+    generate_dataset(load_config(SimnavConfig, [TINY_DATA], list(NETWORK_SIZED)), root)
+    return root
+
+
+@pytest.fixture(scope="module")
+def trained(dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A run of 3 steps straight (crossing an epoch end, with its validation)."""
+    out = tmp_path_factory.mktemp("runs") / "straight"
+    train(dataset, "tiny", out, fast_config(max_steps=3))
+    return out
+
+
+def test_soft_iou_and_weighted_loss() -> None:
+    g = torch.zeros(2, 8, 8, 8)
+    g[:, 2:4, 2:4, 2:4] = 1
+    assert float(soft_iou(g, g)) == 1.0
+    assert float(soft_iou(torch.zeros_like(g), torch.zeros_like(g))) == 1.0  # +1 smoothing: empty vs empty
+    assert float(soft_iou(torch.zeros_like(g), g)) == pytest.approx(1 / 17)  # 16 voxels missed, summed over batch
+    grids = [g, torch.zeros(2, 16, 16, 16)]
+    out = octree_iou_loss([torch.zeros_like(g), torch.zeros(2, 16, 16, 16)], grids, (0.30, 0.27, 0.23, 0.20))
+    assert float(out.total) == pytest.approx(0.30 * (1 - 1 / 17))
+    assert out.level_iou == pytest.approx((1 / 17, 1.0))
+
+
+def test_two_steps_and_resume_for_one_equal_three_steps(dataset: Path, trained: Path, tmp_path: Path) -> None:
+    first = tmp_path / "resumed"
+    train(dataset, "tiny", first, fast_config(max_steps=2))
+    mid = load_training_state(first / "checkpoints" / "last.pt")
+    assert (mid["step"], mid["epoch"], mid["batch_in_epoch"]) == (2, 1, 0)  # 4 train samples: 2 batches/epoch
+    result = train(dataset, "tiny", first, fast_config(max_steps=3), resume=first / "checkpoints" / "last.pt")
+    assert result.step == 3 and result.steps_this_call == 1
+    a = load_training_state(trained / "checkpoints" / "last.pt")
+    b = load_training_state(first / "checkpoints" / "last.pt")
+    assert a["step"] == b["step"] == 3
+    assert a["state_dict"].keys() == b["state_dict"].keys()
+    for key, value in a["state_dict"].items():
+        assert torch.equal(value, b["state_dict"][key]), key
+    sa, sb = a["optimizer"]["state"], b["optimizer"]["state"]
+    assert sa.keys() == sb.keys() and len(sa) > 0
+    for pid in sa:
+        for name, value in sa[pid].items():
+            assert torch.equal(value, sb[pid][name]), (pid, name)
+    assert a["scheduler"] == b["scheduler"]
+    assert torch.equal(a["rng"]["torch"], b["rng"]["torch"])
+    # The resumed run's log holds each step once.
+    steps = [line.split(",")[0] for line in (first / "train_log.csv").read_text().splitlines()[1:]]
+    assert steps == ["1", "2", "3"]
+
+
+def test_loss_falls_on_a_fixed_batch(dataset: Path) -> None:
+    data = SimStereoDataset(dataset, "train")
+    batch = torch.utils.data.default_collate([data[0], data[1]])
+    torch.set_num_threads(2)
+    model = build_model(load_model_config("tiny"), seed=0).train()
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+    losses = [float(train_step(model, optimizer, batch, (0.30, 0.27, 0.23, 0.20), torch.device("cpu")).total.detach())
+              for _ in range(6)]
+    assert losses[-1] < losses[0] - 0.03, losses
+
+
+def test_run_outputs_and_export(trained: Path, tmp_path: Path) -> None:
+    for name in ("training.yaml", "model.yaml", "run.json", "train_log.csv", "val_log.csv", "curves.png"):
+        assert (trained / name).is_file(), name
+    header = (trained / "train_log.csv").read_text().splitlines()[0].split(",")
+    assert {"step", "epoch", "loss", "loss_l1", "loss_l4", "lr", "samples_per_s"} <= set(header)
+    val = (trained / "val_log.csv").read_text().splitlines()
+    assert len(val) == 2 and ",epoch," in val[1]  # one end-of-epoch validation after step 2
+    assert (trained / "checkpoints" / "best.pt").is_file()
+    report = export_weights(trained / "checkpoints" / "last.pt", tmp_path / "w.pt")
+    ckpt = load_checkpoint(report.path, expected_config=load_model_config("tiny"))
+    assert ckpt.extra["step"] == 3 and ckpt.extra["dataset"]["num_samples"] == 4
+    assert report.size_bytes < 25e6
+
+
+def test_eval_writes_the_table(dataset: Path, trained: Path, tmp_path: Path) -> None:
+    weights = export_weights(trained / "checkpoints" / "last.pt", tmp_path / "w.pt").path
+    out = tmp_path / "eval"
+    evaluate(dataset, out, split="test", checkpoint=weights, num=2)
+    results = json.loads((out / "results.json").read_text())
+    assert set(results["methods"]) == {"sgbm", "network_dense", "network_sparse"}
+    assert results["frames"] == 2
+    for name, m in results["methods"].items():
+        assert [lv["level"] for lv in m["levels"]] == [1, 2, 3, 4]
+        assert all(0.0 <= lv["iou"] <= 1.0 for lv in m["levels"])
+        assert all(lv["cd_samples"] + lv["cd_undefined"] == 2 for lv in m["levels"])
+        assert m["ms_per_frame"]["median"] > 0
+        assert (m["macs_per_frame"] is None) == (name == "sgbm")
+    assert results["methods"]["network_dense"]["parameters"] > 1e6
+    md = (out / "results.md").read_text()
+    assert "SGBM" in md and "dense decoder" in md and "sparse decoder" in md and "| 4 | 64^3 |" in md
+
+
+def test_eval_names_a_bad_sample_and_can_skip_it(dataset: Path, trained: Path, tmp_path: Path) -> None:
+    import shutil
+
+    broken = tmp_path / "broken"
+    shutil.copytree(dataset, broken)
+    sid = SimStereoDataset(broken, "test").ids[0]
+    (broken / "left" / f"{sid}.png").write_bytes(b"not a png")
+    weights = export_weights(trained / "checkpoints" / "last.pt", tmp_path / "w.pt").path
+    with pytest.raises(DatasetError, match=f"left/{sid}.png"):
+        evaluate(broken, tmp_path / "e1", checkpoint=weights, num=4)
+    assert not (tmp_path / "e1").exists()
+    report = evaluate(broken, tmp_path / "e2", checkpoint=weights, num=4, skip_bad=True)
+    assert report.results["frames"] == 3 and report.results["skipped"][0]["id"] == sid
+
+
+def test_mismatched_dataset_is_refused_in_one_line(dataset: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    with pytest.raises(ConfigError, match="does not fit model preset sim") as info:
+        train(dataset, "sim", out, fast_config(max_steps=1))
+    assert "\n" not in str(info.value) and "images 160x128 vs input 448x256" in str(info.value)
+    assert not out.exists()
+
+
+def test_a_run_folder_is_not_overwritten(dataset: Path, trained: Path) -> None:
+    with pytest.raises(ConfigError, match="--resume"):
+        train(dataset, "tiny", trained, fast_config(max_steps=1))
+
+
+def test_cli_refuses_a_folder_that_is_not_a_dataset(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    (tmp_path / "notes.txt").write_text("hello")
+    out = tmp_path / "run"
+    assert run(["train", "--data", str(tmp_path), "--model", "tiny", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not a simnav dataset" in err[0]
+    assert not out.exists()
+    assert run(["eval", "--data", str(tmp_path), "--out", str(out), "--checkpoint", "x.pt"]) == 2
+    assert "not a simnav dataset" in capsys.readouterr().err
