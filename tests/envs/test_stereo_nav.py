@@ -170,3 +170,13 @@ def test_the_stereo_dwa_agent_drives_the_env():
         assert info["outcome"] == "goal", info["outcome"]
     finally:
         env.close()
+
+
+def test_the_gymnasium_entry_point_registers_the_env():
+    from importlib.metadata import entry_points
+
+    points = [e for e in entry_points(group="gymnasium.envs") if e.value == "simnav.envs:register_envs"]
+    if not points:
+        pytest.skip("simnav is not installed with its entry points (pip install -e .)")
+    points[0].load()()
+    assert ENV_ID in gym.registry
