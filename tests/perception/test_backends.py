@@ -8,7 +8,6 @@ from simnav.perception.factory import make_perceiver
 from simnav.perception.metrics import evaluate_pyramid
 from simnav.sim.occupancy import visible_occupancy
 from simnav.sim.scene import open_scene
-from simnav.types import Pose2D
 
 
 @pytest.fixture(scope="module")
