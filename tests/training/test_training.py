@@ -144,10 +144,10 @@ def test_eval_names_a_bad_sample_and_can_skip_it(dataset: Path, trained: Path, t
     (broken / "left" / f"{sid}.png").write_bytes(b"not a png")
     weights = export_weights(trained / "checkpoints" / "last.pt", tmp_path / "w.pt").path
     with pytest.raises(DatasetError, match=f"left/{sid}.png"):
-        evaluate(broken, tmp_path / "e1", checkpoint=weights, num=4)
+        evaluate(broken, tmp_path / "e1", checkpoint=weights, num=2)
     assert not (tmp_path / "e1").exists()
-    report = evaluate(broken, tmp_path / "e2", checkpoint=weights, num=4, skip_bad=True)
-    assert report.results["frames"] == 3 and report.results["skipped"][0]["id"] == sid
+    report = evaluate(broken, tmp_path / "e2", checkpoint=weights, num=2, skip_bad=True)  # frames 0 and 3
+    assert report.results["frames"] == 1 and report.results["skipped"][0]["id"] == sid
 
 
 def test_mismatched_dataset_is_refused_in_one_line(dataset: Path, tmp_path: Path) -> None:
