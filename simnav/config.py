@@ -179,6 +179,10 @@ class SgbmConfig:
     pre_filter_cap: int = spec(63, ge=1, le=63)
     mode: str = spec("sgbm3way", choices=("sgbm", "sgbm3way", "hh", "hh4"))
     max_depth_m: float = spec(20.0, gt=0.0, doc="points farther than this are dropped (m)")
+    # Blank sky under the zed2 sensor model has a 5x5 grey-level std of about 2.7 (median) and 4-6 (90th
+    # percentile); textured surfaces 3-8 (median), painted walls 3-4. 4.0 drops most blank-surface matches.
+    texture_threshold: float = spec(4.0, ge=0.0, le=100.0,
+                                    doc="pixels whose block has a grey-level std below this are invalid; 0 keeps all")
 
     def __post_init__(self) -> None:
         if self.num_disparities % 16:

@@ -28,6 +28,18 @@ def make_matcher(cfg: SgbmConfig) -> cv2.StereoSGBM:
         speckleWindowSize=cfg.speckle_window_size, speckleRange=cfg.speckle_range, mode=_MODES[cfg.mode])
 
 
+def textured(grey: np.ndarray, block_size: int, threshold: float) -> np.ndarray:
+    """(H, W) bool: pixels whose block_size^2 neighbourhood has a grey-level std of at least `threshold`.
+
+    SGBM matches sensor noise on blank surfaces (sky, painted walls) and returns confident-looking but random
+    disparities there; like StereoBM's texture threshold, this rejects them before they become phantom obstacles.
+    """
+    g = grey.astype(np.float32)
+    mean = cv2.boxFilter(g, -1, (block_size, block_size))
+    mean_sq = cv2.boxFilter(g * g, -1, (block_size, block_size))
+    return np.sqrt(np.maximum(mean_sq - mean * mean, 0.0)) >= threshold
+
+
 def disparity_to_depth(disparity_px: np.ndarray, camera: CameraModel, max_depth_m: float) -> np.ndarray:
     """Z-depth (m) from disparity (px); pixels without a valid match (<= 0) or too far become NaN."""
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -51,7 +63,10 @@ class SgbmPerceiver:
         left = cv2.cvtColor(frame.left_rgb, cv2.COLOR_RGB2GRAY)
         right = cv2.cvtColor(frame.right_rgb, cv2.COLOR_RGB2GRAY)
         # OpenCV returns fixed-point disparities with 4 fractional bits.
-        return self._matcher.compute(left, right).astype(np.float32) / 16.0
+        disparity = self._matcher.compute(left, right).astype(np.float32) / 16.0
+        if self.cfg.texture_threshold > 0:
+            disparity[~textured(left, self.cfg.block_size, self.cfg.texture_threshold)] = -1.0
+        return disparity
 
     def infer(self, frame: StereoFrame, max_level: int = NUM_LEVELS) -> tuple[OccupancyPyramid, ComputeRecord]:
         """Occupancy of levels 1..max_level from SGBM depth."""
