@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -11,8 +12,17 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from simnav.io import atomic_write_bytes  # noqa: E402
 from simnav.trials.records import StepRecord  # noqa: E402
 from simnav.types import CollisionEvent, Pose2D  # noqa: E402
+
+
+def save_figure(fig: plt.Figure, path: Path) -> None:
+    """Write a matplotlib figure as PNG atomically and close it."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png")
+    plt.close(fig)
+    atomic_write_bytes(path, buffer.getvalue())
 
 
 def ground_truth_grid(distance_xy: Callable[[np.ndarray], np.ndarray], bounds_xy: tuple[float, float, float, float],
@@ -54,8 +64,7 @@ def plot_trajectory(path: Path, records: Sequence[StepRecord], obstacles: np.nda
     ax.set_title(title)
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def plot_compute(path: Path, records: Sequence[StepRecord], title: str) -> None:
@@ -74,5 +83,4 @@ def plot_compute(path: Path, records: Sequence[StepRecord], title: str) -> None:
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save_figure(fig, path)

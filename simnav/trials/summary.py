@@ -16,6 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from simnav.io import atomic_write_bytes  # noqa: E402
+from simnav.trials.plots import save_figure  # noqa: E402
 
 COLUMNS = ("config_id", "world", "seed", "outcome", "success", "collisions", "time_to_goal_s", "spl", "barn_score",
            "path_length_m", "min_clearance_m", "perception_ms_mean", "macs_per_sim_s", "real_time_factor", "message")
@@ -117,10 +118,7 @@ def plot_compute_vs_safety(rows: Sequence[dict[str, Any]], path: Path) -> None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png")
-    plt.close(fig)
-    atomic_write_bytes(path, buffer.getvalue())
+    save_figure(fig, path)
 
 
 def pareto_front(cost: np.ndarray, benefit: np.ndarray) -> np.ndarray:

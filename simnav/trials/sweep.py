@@ -86,6 +86,17 @@ def _safe(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "-", name)
 
 
+def parse_worlds_and_seeds(data: dict[str, Any], where: str) -> tuple[list[str], list[int]]:
+    """The `worlds` and `seeds` lists of a sweep or tune file, checked; `where` names the file in errors."""
+    worlds = data.get("worlds") or []
+    if not isinstance(worlds, list) or not worlds or not all(isinstance(w, str) for w in worlds):
+        raise ConfigError(f"{where}: worlds must be a non-empty list of world sources")
+    seeds = data.get("seeds", [0])
+    if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and s >= 0 for s in seeds):
+        raise ConfigError(f"{where}: seeds must be a non-empty list of non-negative integers")
+    return worlds, seeds
+
+
 def load_sweep(path: Path | str) -> SweepSpec:
     """Read and check a sweep file (structure only; `validate_sweep` checks every trial's config and world).
 
@@ -104,12 +115,7 @@ def load_sweep(path: Path | str) -> SweepSpec:
     for key, values in grid.items():
         if not isinstance(values, list) or not values:
             raise ConfigError(f"sweep {path}: grid.{key} must be a non-empty list of values")
-    worlds = data.get("worlds") or []
-    if not isinstance(worlds, list) or not worlds or not all(isinstance(w, str) for w in worlds):
-        raise ConfigError(f"sweep {path}: worlds must be a non-empty list of world sources")
-    seeds = data.get("seeds", [0])
-    if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and s >= 0 for s in seeds):
-        raise ConfigError(f"sweep {path}: seeds must be a non-empty list of non-negative integers")
+    worlds, seeds = parse_worlds_and_seeds(data, f"sweep {path}")
     base = path.parent
     configs = []
     for c in data.get("configs") or []:

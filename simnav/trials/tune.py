@@ -29,7 +29,6 @@ Each run writes `pareto.md` (the Pareto front as a table), `pareto.png` and `pre
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import logging
 import math
@@ -46,7 +45,7 @@ from simnav.config import SimnavConfig, load_config, parse_override, read_yaml_m
 from simnav.errors import ConfigError
 from simnav.io import atomic_write_bytes
 from simnav.trials.ray_executor import MissingExtraError
-from simnav.trials.sweep import SweepSpec, run_sweep, sweep_jobs, validate_sweep
+from simnav.trials.sweep import SweepSpec, parse_worlds_and_seeds, run_sweep, sweep_jobs, validate_sweep
 
 log = logging.getLogger(__name__)
 
@@ -169,12 +168,7 @@ def load_tune(path: Path | str) -> TuneSpec:
     params = data.get("params") or {}
     if not isinstance(params, dict) or not params:
         raise ConfigError(f"tune {path}: params must map config keys to distributions; the search space is empty")
-    worlds = data.get("worlds") or []
-    if not isinstance(worlds, list) or not worlds or not all(isinstance(w, str) for w in worlds):
-        raise ConfigError(f"tune {path}: worlds must be a non-empty list of world sources")
-    seeds = data.get("seeds", [0])
-    if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and s >= 0 for s in seeds):
-        raise ConfigError(f"tune {path}: seeds must be a non-empty list of non-negative integers")
+    worlds, seeds = parse_worlds_and_seeds(data, f"tune {path}")
     trials = data.get("trials", 20)
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise ConfigError(f"tune {path}: trials must be a positive integer")
@@ -363,6 +357,8 @@ def plot_front(study: Any, front: list[dict[str, Any]], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # noqa: PLC0415
 
+    from simnav.trials.plots import save_figure  # noqa: PLC0415
+
     complete = [t for t in study.trials if t.values is not None and len(t.values) == len(OBJECTIVES)]
     fig, ax = plt.subplots(figsize=(6, 4), dpi=110)
     if complete:
@@ -380,10 +376,7 @@ def plot_front(study: Any, front: list[dict[str, Any]], path: Path) -> None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png")
-    plt.close(fig)
-    atomic_write_bytes(path, buffer.getvalue())
+    save_figure(fig, path)
 
 
 def preset_mapping(spec: TuneSpec, params: dict[str, Any]) -> dict[str, Any]:
