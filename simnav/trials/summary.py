@@ -41,7 +41,9 @@ def mean_interval(values: Sequence[float], z: float = 1.96) -> tuple[float, floa
     if len(arr) < 2:
         return (mean, math.nan, math.nan)
     half = z * float(arr.std(ddof=1)) / math.sqrt(len(arr))
-    return (mean, mean - half, mean + half)
+    # A count or a rate cannot be negative; do not let the normal approximation say otherwise.
+    low = max(mean - half, 0.0) if arr.min() >= 0 else mean - half
+    return (mean, low, mean + half)
 
 
 def _fmt(mean: float, lo: float, hi: float, digits: int = 2) -> str:
