@@ -29,6 +29,7 @@ from simnav.config import replace
 from simnav.errors import ConfigError
 from simnav.io import atomic_write_bytes
 from simnav.perception.stereovoxelnet import CheckpointError, StereoVoxelNetConfig, build_model, save_checkpoint
+from simnav.perception.stereovoxelnet.checkpoint import read_payload
 from simnav.types import CameraModel
 
 FORMAT = "simnav-train/1"
@@ -99,13 +100,7 @@ def load_training_state(path: Path | str) -> dict[str, Any]:
         CheckpointError: missing, unreadable, or not a training checkpoint (one line).
     """
     path = Path(path)
-    if not path.is_file():
-        raise CheckpointError(f"training checkpoint {path} not found")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - any unpickling failure means the file is not ours or corrupt
-        raise CheckpointError(f"training checkpoint {path} cannot be read ({type(exc).__name__}: {exc})"
-                              .splitlines()[0]) from None
+    payload = read_payload(path, "training checkpoint")
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
         hint = " (a weights-only checkpoint cannot be resumed)" if found == "simnav-stereovoxelnet/1" else ""

@@ -95,6 +95,21 @@ def _diff(stored: dict[str, Any], wanted: dict[str, Any], keys: tuple[str, ...])
     return [f"{k} {stored.get(k)!r} vs {wanted.get(k)!r}" for k in keys if not _same(stored.get(k), wanted.get(k))]
 
 
+def read_payload(path: Path, what: str = "checkpoint") -> Any:
+    """Unpickle a checkpoint file safely (`weights_only=True`, tensors on the CPU).
+
+    Raises:
+        CheckpointError: the file is missing or cannot be unpickled (one line; `what` names it).
+    """
+    if not path.is_file():
+        raise CheckpointError(f"{what} {path} not found")
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - any unpickling failure means the file is not ours or corrupt
+        raise CheckpointError(f"{what} {path} cannot be read ({type(exc).__name__}: {exc})"
+                              .splitlines()[0]) from None
+
+
 def load_checkpoint(path: Path | str, expected_camera: CameraModel | None = None,
                     expected_config: StereoVoxelNetConfig | None = None) -> Checkpoint:
     """Load a checkpoint and check that it fits the camera and model config of this run.
@@ -109,13 +124,7 @@ def load_checkpoint(path: Path | str, expected_camera: CameraModel | None = None
         CheckpointError: unreadable file, unknown format, or a mismatch (one line naming the differing fields).
     """
     path = Path(path)
-    if not path.is_file():
-        raise CheckpointError(f"checkpoint {path} not found")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - any unpickling failure means the file is not ours or corrupt
-        raise CheckpointError(f"checkpoint {path} cannot be read ({type(exc).__name__}: {exc})"
-                              .splitlines()[0]) from None
+    payload = read_payload(path, "checkpoint")
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise CheckpointError(f"checkpoint {path} is not a {FORMAT} checkpoint")
     try:
