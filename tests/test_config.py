@@ -107,3 +107,17 @@ def test_every_sweep_is_valid(preset: Path, tmp_path: Path):
 
     spec = load_sweep(preset)
     validate_sweep(spec, sweep_jobs(spec, tmp_path))
+
+
+@pytest.mark.parametrize("preset", _presets({"training"}), ids=lambda p: p.stem)
+def test_every_training_preset_loads(preset: Path):
+    from simnav.training.config import load_training_config
+
+    load_training_config([preset])
+
+
+@pytest.mark.parametrize("preset", _presets({"tune"}), ids=lambda p: p.stem)
+def test_every_tune_file_loads(preset: Path):
+    from simnav.trials.tune import load_tune
+
+    load_tune(preset)
