@@ -29,6 +29,24 @@ def configs_dir() -> Path:
     return _shared_dir("configs")
 
 
+def preset_path(kind: str, name_or_path: str | Path) -> Path:
+    """Resolve a preset name (`sim`) to `configs/<kind>/sim.yaml`; a YAML path or an existing file is returned as is.
+
+    Raises:
+        ConfigError: no such preset (the message lists the known ones).
+    """
+    from simnav.errors import ConfigError  # noqa: PLC0415 - resources stays import-light
+
+    path = Path(name_or_path)
+    if path.suffix in (".yaml", ".yml") or path.is_file():
+        return path
+    candidate = configs_dir() / kind / f"{name_or_path}.yaml"
+    if not candidate.is_file():
+        known = sorted(p.stem for p in (configs_dir() / kind).glob("*.yaml"))
+        raise ConfigError(f"{kind} preset {name_or_path!r} not found; known presets: {', '.join(known)}")
+    return candidate
+
+
 def weights_dir() -> Path:
     """Directory of the shipped network checkpoints (inside the package)."""
     return _PACKAGE_DIR / "weights"

@@ -12,8 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from simnav.config import deep_merge, load_config, parse_override, read_yaml_mapping, replace, spec
-from simnav.errors import ConfigError
-from simnav.resources import configs_dir
+from simnav.resources import preset_path
 
 #: Loss weight per octree level, coarse (8^3) to fine (64^3): the paper's weighted IoU loss (facts file section 5).
 PAPER_LEVEL_WEIGHTS = (0.30, 0.27, 0.23, 0.20)
@@ -80,14 +79,7 @@ class TrainingConfig:
 
 def training_config_path(name_or_path: str | Path) -> Path:
     """Resolve a preset name (`sim`) to `configs/training/sim.yaml`; a YAML path is returned as is."""
-    path = Path(name_or_path)
-    if path.suffix in (".yaml", ".yml") or path.is_file():
-        return path
-    candidate = configs_dir() / "training" / f"{name_or_path}.yaml"
-    if not candidate.is_file():
-        known = sorted(p.stem for p in (configs_dir() / "training").glob("*.yaml"))
-        raise ConfigError(f"training preset {name_or_path!r} not found; known presets: {', '.join(known)}")
-    return candidate
+    return preset_path("training", name_or_path)
 
 
 def load_training_config(files: typing.Sequence[str | Path] = (), overrides: typing.Sequence[str] = (),

@@ -6,7 +6,6 @@ import pybullet as p
 import pytest
 
 from simnav.config import RobotConfig
-from simnav.sim.client import connect, disconnect
 from simnav.sim.contacts import CollisionMonitor, bodies_touching
 from simnav.sim.robot import JackalRobot
 from simnav.types import Pose2D, Twist
@@ -15,14 +14,11 @@ RATE_HZ = 240
 
 
 @pytest.fixture()
-def world():
-    c = connect(physics_rate_hz=RATE_HZ)
-    ground = p.createMultiBody(0, p.createCollisionShape(p.GEOM_PLANE, physicsClientId=c), physicsClientId=c)
-    p.changeDynamics(ground, -1, lateralFriction=1.0, physicsClientId=c)
+def world(flat_ground):
+    c, ground = flat_ground
     box = p.createMultiBody(0, p.createCollisionShape(p.GEOM_BOX, halfExtents=(0.25, 0.5, 0.4), physicsClientId=c),
                             basePosition=(2.0, 0.0, 0.4), physicsClientId=c)
-    yield c, ground, box
-    disconnect(c)
+    return c, ground, box
 
 
 def run(robot: JackalRobot, monitor: CollisionMonitor, client: int, twist: Twist, seconds: float,

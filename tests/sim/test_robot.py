@@ -9,7 +9,6 @@ import pybullet as p
 import pytest
 
 from simnav.config import CameraConfig, CameraMountConfig, RobotConfig
-from simnav.sim.client import connect, disconnect
 from simnav.sim.robot import JACKAL, JACKAL_URDF, JackalRobot, jackal_urdf
 from simnav.sim.stereo import StereoRig
 from simnav.types import Pose2D, Twist
@@ -18,12 +17,8 @@ RATE_HZ = 240
 
 
 @pytest.fixture()
-def client():
-    c = connect(physics_rate_hz=RATE_HZ)
-    ground = p.createMultiBody(0, p.createCollisionShape(p.GEOM_PLANE, physicsClientId=c), physicsClientId=c)
-    p.changeDynamics(ground, -1, lateralFriction=1.0, physicsClientId=c)
-    yield c
-    disconnect(c)
+def client(flat_ground):
+    return flat_ground[0]
 
 
 def drive(robot: JackalRobot, client: int, twist: Twist, seconds: float) -> list[Twist]:

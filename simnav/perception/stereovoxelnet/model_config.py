@@ -10,8 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from simnav.config import load_config, spec
-from simnav.errors import ConfigError
-from simnav.resources import configs_dir
+from simnav.resources import preset_path
 from simnav.voxels import VoxelGridSpec
 
 
@@ -92,14 +91,7 @@ class StereoVoxelNetConfig:
 
 def model_config_path(name_or_path: str | Path) -> Path:
     """Resolve a preset name (`sim`) to `configs/models/sim.yaml`; an existing path is returned as is."""
-    path = Path(name_or_path)
-    if path.suffix in (".yaml", ".yml") or path.is_file():
-        return path
-    candidate = configs_dir() / "models" / f"{name_or_path}.yaml"
-    if not candidate.is_file():
-        known = sorted(p.stem for p in (configs_dir() / "models").glob("*.yaml"))
-        raise ConfigError(f"model preset {name_or_path!r} not found; known presets: {', '.join(known)}")
-    return candidate
+    return preset_path("models", name_or_path)
 
 
 def load_model_config(name_or_path: str | Path, overrides: tuple[str, ...] | list[str] = ()) -> StereoVoxelNetConfig:
