@@ -280,17 +280,16 @@ class Costmap:
 
     def mark_obstacles_world(self, points_xy: np.ndarray) -> None:
         """Make the cells under world points (N, 2) (m) certain obstacles (tests, scripted maps, priors)."""
-        cells = self.world_to_cell(np.atleast_2d(np.asarray(points_xy, dtype=np.float64)))
-        cells = cells[self.in_bounds(cells)]
-        self.log_odds[cells[:, 0], cells[:, 1]] = self.cfg.max_log_odds
-        self.known[cells[:, 0], cells[:, 1]] = True
-        self._invalidate()
+        self._set_cells(points_xy, self.cfg.max_log_odds)
 
     def mark_free_world(self, points_xy: np.ndarray) -> None:
         """Make the cells under world points (N, 2) (m) certainly free."""
+        self._set_cells(points_xy, self.cfg.min_log_odds)
+
+    def _set_cells(self, points_xy: np.ndarray, log_odds: float) -> None:
         cells = self.world_to_cell(np.atleast_2d(np.asarray(points_xy, dtype=np.float64)))
         cells = cells[self.in_bounds(cells)]
-        self.log_odds[cells[:, 0], cells[:, 1]] = self.cfg.min_log_odds
+        self.log_odds[cells[:, 0], cells[:, 1]] = log_odds
         self.known[cells[:, 0], cells[:, 1]] = True
         self._invalidate()
 
