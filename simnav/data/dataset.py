@@ -37,7 +37,7 @@ from simnav.data.layout import (
     sample_paths,
     sha256_file,
 )
-from simnav.perception.stereovoxelnet.network import normalize_images
+from simnav.perception.stereovoxelnet.network import fit_to_input, normalize_images
 
 log = logging.getLogger(__name__)
 
@@ -55,7 +55,7 @@ class SimStereoDataset(Dataset):
     """
 
     def __init__(self, root: Path | str, split: str = "train", on_error: str = "raise", load_depth: bool = False,
-                 allow_incomplete: bool = False) -> None:
+                 allow_incomplete: bool = False, input_size: tuple[int, int] | None = None) -> None:
         """Open a dataset folder.
 
         Args:
@@ -66,6 +66,8 @@ class SimStereoDataset(Dataset):
             load_depth: also return "disparity" and "depth".
             allow_incomplete: read a dataset still being generated (or interrupted) from its manifest; its split
                 lists are not written yet.
+            input_size: (width, height) px of the network input; images are area-averaged down to it (a
+                whole-number fraction of the stored size, see `stereovoxelnet.input_scale`). None: as stored.
 
         Raises:
             DatasetError: not a dataset, incomplete (unless allowed), unknown split, empty split.
@@ -78,6 +80,7 @@ class SimStereoDataset(Dataset):
         self.split = split
         self.on_error = on_error
         self.load_depth = load_depth
+        self.input_size = input_size
         info = read_dataset_info(self.root)
         try:
             self.calib: dict[str, Any] = json.loads((self.root / CALIB).read_text())
@@ -117,6 +120,8 @@ class SimStereoDataset(Dataset):
             raise DatasetError(f"{paths['right']}: size {right.shape[:2]} differs from the left image's "
                                f"{left.shape[:2]}")
         grids = read_pyramid_npz(paths["occupancy"], self.n_voxels)
+        if self.input_size is not None:
+            left, right = fit_to_input(left, self.input_size), fit_to_input(right, self.input_size)
         item: dict[str, Any] = {
             "id": sid,
             "left": normalize_images(left)[0],

@@ -5,7 +5,6 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from simnav.config import SimnavConfig
@@ -15,8 +14,9 @@ from simnav.perception.stereovoxelnet import (
     StereoVoxelNet,
     StereoVoxelNetConfig,
     load_checkpoint,
+    input_scale,
     load_model_config,
-    normalize_images,
+    prepare_images,
 )
 from simnav.resources import weights_dir
 from simnav.types import CameraModel, ComputeRecord, StereoFrame
@@ -33,17 +33,12 @@ def shipped_checkpoint() -> Path:
 
 def check_geometry(model: StereoVoxelNetConfig, camera: CameraModel, grid: VoxelGridSpec) -> None:
     """Refuse a network whose input size, camera or ROI differ from this run's rig and occupancy grid."""
-    problems = []
-    if (model.input_height_px, model.input_width_px) != (camera.height_px, camera.width_px):
-        problems.append(f"input {model.input_width_px}x{model.input_height_px} vs camera "
-                        f"{camera.width_px}x{camera.height_px}")
-    if not np.isclose(model.fx_px, camera.fx_px) or not np.isclose(model.baseline_m, camera.baseline_m):
-        problems.append(f"fx/baseline {model.fx_px:g}/{model.baseline_m:g} vs {camera.fx_px:g}/{camera.baseline_m:g}")
+    _, problems = input_scale(model, camera)
     if model.grid() != grid:
-        problems.append(f"ROI {model.grid()} vs occupancy {grid}")
+        problems.append(f"ROI {grid} vs {model.grid()}")
     if problems:
         raise ConfigError("stereovoxelnet does not fit this rig: " + "; ".join(problems)
-                          + " [network vs config]; use matching camera/occupancy settings or another checkpoint")
+                          + " [config vs network]; use matching camera/occupancy settings or another checkpoint")
 
 
 class StereoVoxelNetPerceiver:
@@ -78,7 +73,8 @@ class StereoVoxelNetPerceiver:
         """Occupancy of levels 1..max_level from the stereo pair."""
         check_level(max_level)
         t0 = time.perf_counter()
-        left, right = normalize_images(frame.left_rgb), normalize_images(frame.right_rgb)
+        config = self.model.config
+        left, right = prepare_images(frame.left_rgb, config), prepare_images(frame.right_rgb, config)
         prep_ms = (time.perf_counter() - t0) * 1e3
         out = self.model.infer(left, right, max_level)
         probabilities = tuple(p[0].numpy() for p in out.probabilities)

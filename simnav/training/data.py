@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import random
 from collections.abc import Iterator
 from pathlib import Path
@@ -21,7 +20,7 @@ from torch.utils.data import DataLoader, Dataset, Sampler
 from simnav.data.dataset import SimStereoDataset
 from simnav.data.layout import DATASET_INFO, DatasetError
 from simnav.errors import ConfigError
-from simnav.perception.stereovoxelnet import StereoVoxelNetConfig
+from simnav.perception.stereovoxelnet import StereoVoxelNetConfig, input_scale
 from simnav.types import CameraModel
 from simnav.voxels import VoxelGridSpec
 
@@ -62,14 +61,7 @@ def check_dataset_fits(root: Path, calib: dict[str, Any], model: StereoVoxelNetC
         ConfigError: one line naming every differing quantity (dataset vs model).
     """
     camera, grid = calib_camera(calib), calib_grid(calib)
-    problems = []
-    if (camera.width_px, camera.height_px) != (model.input_width_px, model.input_height_px):
-        problems.append(f"images {camera.width_px}x{camera.height_px} vs input "
-                        f"{model.input_width_px}x{model.input_height_px} px")
-    if not math.isclose(camera.fx_px, model.fx_px, rel_tol=1e-6):
-        problems.append(f"fx {camera.fx_px:g} vs {model.fx_px:g} px")
-    if not math.isclose(camera.baseline_m, model.baseline_m, rel_tol=1e-6):
-        problems.append(f"baseline {camera.baseline_m:g} vs {model.baseline_m:g} m")
+    _, problems = input_scale(model, camera)
     mine = model.grid()
     if grid.n_voxels != mine.n_voxels or not np.allclose(
             [grid.voxel_size_m, *grid.min_m], [mine.voxel_size_m, *mine.min_m], atol=1e-6):
@@ -80,14 +72,18 @@ def check_dataset_fits(root: Path, calib: dict[str, Any], model: StereoVoxelNetC
                           + " [dataset vs model]; pick the preset the dataset was made for, or regenerate it")
 
 
-def open_split(root: Path | str, split: str, on_error: str, allow_incomplete: bool) -> SimStereoDataset | None:
+def open_split(root: Path | str, split: str, on_error: str, allow_incomplete: bool,
+               input_size: tuple[int, int] | None = None) -> SimStereoDataset | None:
     """One split of a dataset, or None when that split holds no samples.
+
+    `input_size` (width, height) px: images are area-averaged down to the network input (see SimStereoDataset).
 
     Raises:
         DatasetError: not a dataset, incomplete (unless allowed), unreadable calib.
     """
     try:
-        return SimStereoDataset(root, split=split, on_error=on_error, allow_incomplete=allow_incomplete)
+        return SimStereoDataset(root, split=split, on_error=on_error, allow_incomplete=allow_incomplete,
+                                input_size=input_size)
     except DatasetError as exc:
         if "holds no samples" in str(exc):
             return None

@@ -386,11 +386,12 @@ def train(data_dir: Path | str, model_preset: str, out_dir: Path | str, cfg: Tra
     if resume is None and (out / "checkpoints" / "last.pt").is_file():
         raise ConfigError(f"{out} already holds a training run; continue it with --resume "
                           f"{out / 'checkpoints' / 'last.pt'} or choose another --out folder")
-    train_set = open_split(root, "train", cfg.on_error, cfg.allow_incomplete)
+    input_size = (model_cfg.input_width_px, model_cfg.input_height_px)
+    train_set = open_split(root, "train", cfg.on_error, cfg.allow_incomplete, input_size)
     if train_set is None:
         raise ConfigError(f"dataset {root}: the train split holds no samples")
     check_dataset_fits(root, train_set.calib, model_cfg, model_preset)
-    val_set = open_split(root, cfg.val_split, cfg.on_error, cfg.allow_incomplete)
+    val_set = open_split(root, cfg.val_split, cfg.on_error, cfg.allow_incomplete, input_size)
     if val_set is None:
         log.warning("dataset %s: the %s split holds no samples; training without validation", root, cfg.val_split)
     EpochBatchSampler(len(train_set), cfg.batch_size, cfg.seed, 0)  # refuses a split smaller than one batch

@@ -1,8 +1,11 @@
+import dataclasses
+
 import pytest
+import torch
 
 from simnav.config import CameraConfig, OccupancyConfig
 from simnav.errors import ConfigError
-from simnav.perception.stereovoxelnet import load_model_config, plane_disparities, voxel_disparities
+from simnav.perception.stereovoxelnet import input_scale, load_model_config, plane_disparities, voxel_disparities
 from simnav.perception.stereovoxelnet.model_config import StereoVoxelNetConfig, encoder_grid
 
 DS_DVOX = [4, 5, 6, 7, 8, 9, 11, 13, 16, 21, 30]
@@ -34,13 +37,38 @@ def test_presets_load_and_describe_their_grid():
     grid = ds.grid()
     assert list(grid.min_m) == [-16.0, -31.0, 0.0] and list(grid.max_m) == [16.0, 1.0, 32.0]
     assert encoder_grid(ds.feature_height, ds.feature_width) == (3, 7)  # upstream's 5376 = 256 * 3 * 7
-    sim = load_model_config("sim")
     cam = CameraConfig()
-    assert (sim.input_width_px, sim.input_height_px, sim.fx_px, sim.baseline_m) == (cam.width_px, cam.height_px,
-                                                                                 cam.fx_px, cam.baseline_m)
+    full = load_model_config("sim-full")
+    assert (full.input_width_px, full.input_height_px, full.fx_px, full.baseline_m) == (
+        cam.width_px, cam.height_px, cam.fx_px, cam.baseline_m)
+    assert plane_disparities(full) == (0, 1, 2, 3, 4, 5, 6, 8, 11, 19)
+    sim = load_model_config("sim")  # the shipped network takes the default render at half size
+    assert input_scale(sim, cam.model()) == (2, [])
+    assert sim.grid() == full.grid() == OccupancyConfig().grid()
     assert sim.grid().max_m[1] == pytest.approx(0.2)  # 10 cm above the ground of a camera 0.30 m up
-    assert sim.voxel_size_m == OccupancyConfig().voxel_size_m
-    assert plane_disparities(sim) == (0, 1, 2, 3, 4, 5, 6, 8, 11, 19)
+    assert plane_disparities(sim) == (0, 1, 2, 3, 4, 6, 9, 28)
+
+
+def test_input_scale_names_what_does_not_fit():
+    sim = load_model_config("sim")
+    cam = CameraConfig().model()
+    assert input_scale(sim, dataclasses.replace(cam, width_px=400)) == (
+        1, ["images 400x256 vs input 224x128 px (the images must be the input size times a whole number)"])
+    k, problems = input_scale(sim, dataclasses.replace(cam, fx_px=200.0, baseline_m=0.2))
+    assert k == 2 and problems == ["fx 200 px / 2 vs 94 px", "baseline 0.2 vs 0.12 m"]
+
+
+def test_prepare_images_area_averages_a_render_to_the_input_size():
+    import numpy as np
+
+    from simnav.perception.stereovoxelnet import normalize_images, prepare_images
+
+    sim = load_model_config("sim")
+    rgb = np.zeros((256, 448, 3), np.uint8)
+    rgb[:, 1::2] = 200  # alternate columns: each 2x2 block averages to 100
+    x = prepare_images(rgb, sim)
+    assert x.shape == (1, 3, 128, 224)
+    assert torch.allclose(x, normalize_images(np.full((128, 224, 3), 100, np.uint8)))
 
 
 def test_bad_presets_and_values_raise_config_error(tmp_path):

@@ -154,7 +154,7 @@ def test_mismatched_dataset_is_refused_in_one_line(dataset: Path, tmp_path: Path
     out = tmp_path / "run"
     with pytest.raises(ConfigError, match="does not fit model preset sim") as info:
         train(dataset, "sim", out, fast_config(max_steps=1))
-    assert "\n" not in str(info.value) and "images 160x128 vs input 448x256" in str(info.value)
+    assert "\n" not in str(info.value) and "images 160x128 vs input 224x128" in str(info.value)
     assert not out.exists()
 
 

@@ -8,9 +8,15 @@ dense, sparse), `sparse_conv` (gather-GEMM sparse 3D convolutions), `network` (S
 
 from simnav.perception.stereovoxelnet.checkpoint import Checkpoint, CheckpointError, load_checkpoint, save_checkpoint
 from simnav.perception.stereovoxelnet.disparities import plane_disparities, voxel_disparities
-from simnav.perception.stereovoxelnet.model_config import StereoVoxelNetConfig, load_model_config
+from simnav.perception.stereovoxelnet.model_config import StereoVoxelNetConfig, input_scale, load_model_config
 from simnav.perception.stereovoxelnet.model_info import format_model_info, model_info
-from simnav.perception.stereovoxelnet.network import NetworkOutput, StereoVoxelNet, build_model, normalize_images
+from simnav.perception.stereovoxelnet.network import (
+    NetworkOutput,
+    StereoVoxelNet,
+    build_model,
+    normalize_images,
+    prepare_images,
+)
 
 __all__ = [
     "Checkpoint",
@@ -20,11 +26,13 @@ __all__ = [
     "StereoVoxelNetConfig",
     "build_model",
     "format_model_info",
+    "input_scale",
     "load_checkpoint",
     "load_model_config",
     "model_info",
     "normalize_images",
     "plane_disparities",
+    "prepare_images",
     "save_checkpoint",
     "voxel_disparities",
 ]

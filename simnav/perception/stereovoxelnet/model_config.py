@@ -6,8 +6,10 @@ loader (`load_model_config("sim")`, or `simnav.config.load_config(StereoVoxelNet
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 from simnav.config import load_config, spec
 from simnav.resources import preset_path
@@ -87,6 +89,38 @@ class StereoVoxelNetConfig:
     def grid(self) -> VoxelGridSpec:
         """The finest voxel grid this model predicts (camera optical frame)."""
         return VoxelGridSpec(self.n_voxels, self.voxel_size_m, self.x_min_m, self.y_min_m, self.z_min_m)
+
+
+class _Rig(Protocol):
+    width_px: int
+    height_px: int
+    fx_px: float
+    baseline_m: float
+
+
+def input_scale(config: StereoVoxelNetConfig, camera: _Rig) -> tuple[int, list[str]]:
+    """By what integer factor a camera's images are shrunk to the network input, and why they do not fit.
+
+    A network trained at a fraction of the render size (the `sim` preset takes the 448x256 render at 224x128)
+    sees images area-averaged by k, so its focal length is the camera's divided by k.
+
+    Args:
+        config: the network's input size, focal length and baseline.
+        camera: the rig (a CameraModel or anything with width_px, height_px, fx_px, baseline_m).
+
+    Returns:
+        (k, problems): k >= 1, and one phrase per mismatch (empty when the camera fits), "camera vs network".
+    """
+    k = camera.width_px // config.input_width_px
+    if k < 1 or camera.width_px != k * config.input_width_px or camera.height_px != k * config.input_height_px:
+        return 1, [f"images {camera.width_px}x{camera.height_px} vs input {config.input_width_px}x"
+                   f"{config.input_height_px} px (the images must be the input size times a whole number)"]
+    problems = []
+    if not math.isclose(camera.fx_px / k, config.fx_px, rel_tol=1e-6):
+        problems.append(f"fx {camera.fx_px:g} px / {k} vs {config.fx_px:g} px")
+    if not math.isclose(camera.baseline_m, config.baseline_m, rel_tol=1e-6):
+        problems.append(f"baseline {camera.baseline_m:g} vs {config.baseline_m:g} m")
+    return k, problems
 
 
 def model_config_path(name_or_path: str | Path) -> Path:

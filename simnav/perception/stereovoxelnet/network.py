@@ -14,6 +14,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 import torch
 from torch import nn
@@ -174,6 +175,22 @@ class StereoVoxelNet(nn.Module):
     def infer(self, left: torch.Tensor, right: torch.Tensor, max_level: int = 4) -> NetworkOutput:
         """Inference: eval mode expected, no autograd, own predictions as masks."""
         return self.forward(left, right, max_level)
+
+
+def fit_to_input(rgb: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """Area-average a uint8 (H, W, 3) image down to size = (width, height) px; unchanged when already that size.
+
+    Used in training and in deployment alike, so both see the same pixels of a render k times the input size
+    (see `model_config.input_scale`).
+    """
+    if (rgb.shape[1], rgb.shape[0]) == tuple(size):
+        return rgb
+    return cv2.resize(rgb, tuple(size), interpolation=cv2.INTER_AREA)
+
+
+def prepare_images(rgb: np.ndarray, config: StereoVoxelNetConfig) -> torch.Tensor:
+    """A uint8 (H, W, 3) render -> the normalised (1, 3, h, w) network input of `config`'s size."""
+    return normalize_images(fit_to_input(rgb, (config.input_width_px, config.input_height_px)))
 
 
 def normalize_images(images: np.ndarray | torch.Tensor) -> torch.Tensor:
