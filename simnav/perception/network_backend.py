@@ -13,8 +13,8 @@ from simnav.perception.base import check_level
 from simnav.perception.stereovoxelnet import (
     StereoVoxelNet,
     StereoVoxelNetConfig,
-    load_checkpoint,
     input_scale,
+    load_checkpoint,
     load_model_config,
     prepare_images,
 )
