@@ -71,6 +71,17 @@ def test_tiny_dataset_verifies_and_reads_back(reference: Path) -> None:
     assert occupied >= 6  # poses are drawn near obstacles
 
 
+def test_reader_area_averages_images_to_a_network_input_half_the_size(reference: Path) -> None:
+    half = SimStereoDataset(reference, split="all", input_size=(80, 48))
+    item = half[0]
+    assert item["left"].shape == item["right"].shape == (3, 48, 80)
+    left = read_png(reference / "left" / f"{item['id']}.png", "rgb").astype(np.float64)
+    blocks = left.reshape(48, 2, 80, 2, 3).mean(axis=(1, 3))  # each input pixel is the mean of a 2x2 block
+    expected = normalize_images(np.round(blocks).astype(np.uint8))[0]
+    assert torch.allclose(item["left"], expected, atol=1.01 / 255 / 0.224)  # uint8 rounding, over ImageNet std
+    assert [tuple(g.shape) for g in item["voxel_grid"]] == [(2, 2, 2), (4, 4, 4), (8, 8, 8), (16, 16, 16)]
+
+
 def test_disparity_png_agrees_with_depth_png(reference: Path) -> None:
     calib = json.loads((reference / "calib.json").read_text())
     fx, baseline = calib["camera"]["fx_px"], calib["baseline_m"]

@@ -1,13 +1,16 @@
 import dataclasses
 
+import numpy as np
 import pytest
 import torch
 from svn_helpers import images, tiny_config
 
 from simnav.config import CameraConfig
-from simnav.errors import SimnavError
-from simnav.perception.stereovoxelnet import build_model
+from simnav.errors import ConfigError, SimnavError
+from simnav.perception.network_backend import StereoVoxelNetPerceiver, check_geometry
+from simnav.perception.stereovoxelnet import build_model, prepare_images
 from simnav.perception.stereovoxelnet.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from simnav.types import StereoFrame
 
 
 @pytest.fixture
@@ -32,6 +35,28 @@ def test_round_trip_restores_weights_config_camera_and_extra(saved):
     # The same weights run in sparse mode.
     sparse = load_checkpoint(path, camera, dataclasses.replace(cfg, decoder="sparse"))
     assert sparse.model.decoder_mode == "sparse"
+
+
+def test_perceiver_runs_a_network_on_a_render_twice_its_input_size(saved):
+    _, model, cfg, camera = saved
+    big = dataclasses.replace(camera, width_px=2 * cfg.input_width_px, height_px=2 * cfg.input_height_px,
+                              fx_px=2 * cfg.fx_px, fy_px=2 * cfg.fx_px)
+    check_geometry(cfg, big, cfg.grid())  # a whole-number multiple of the input fits
+    with pytest.raises(ConfigError, match="times a whole number"):
+        check_geometry(cfg, dataclasses.replace(big, width_px=3 * cfg.input_width_px // 2), cfg.grid())
+    with pytest.raises(ConfigError, match="fx"):
+        check_geometry(cfg, dataclasses.replace(big, fx_px=cfg.fx_px), cfg.grid())
+    rng = np.random.default_rng(0)
+    left = rng.integers(0, 256, (big.height_px, big.width_px, 3), dtype=np.uint8)
+    right = np.roll(left, -4, axis=1)
+    frame = StereoFrame(left, right, np.ones(left.shape[:2], np.float32), np.zeros(left.shape[:2], np.int32), big,
+                        np.eye(4), np.eye(4))
+    pyramid, record = StereoVoxelNetPerceiver(model, cfg.grid()).infer(frame)
+    shrunk = [prepare_images(img, cfg) for img in (left, right)]
+    assert shrunk[0].shape == (1, 3, cfg.input_height_px, cfg.input_width_px)
+    want = model.infer(*shrunk).probabilities
+    assert np.allclose(pyramid.probabilities[-1], want[-1][0].numpy(), atol=1e-5)
+    assert record.level == 4 and record.macs > 0
 
 
 def test_mismatches_fail_with_a_one_line_error(saved, tmp_path):
