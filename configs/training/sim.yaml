@@ -2,9 +2,15 @@
 # Upstream's recipe (facts file section 10): Adam, lr 1e-3 constant, batch 4, the weighted soft-IoU loss over the
 # four levels, the sparse decoder gated by the ground truth (teacher forcing).
 #
-# On the 2 project cores one step of batch 4 at 448x256 takes about 3 s alone and 10-20 s while other jobs share
-# the cores (benchmarks/train.py), so an epoch of ~5000 samples is hours: validate on a fixed subset every 250
-# steps and checkpoint every 100 steps, so a run can be stopped (SIGINT/SIGTERM) or killed at any time.
+# On the 2 project cores one step of batch 4 at the sim preset's 224x128 input takes about 1.2 s alone
+# (benchmarks/train.py), so an epoch of the 15,536 training samples is over an hour: validate on a fixed subset
+# every 250 steps and checkpoint every 100 steps, so a run can be stopped (SIGINT/SIGTERM) or killed at any time.
+#
+# One addition to upstream's recipe: an auxiliary loss on the cost volume (plane_loss_weight), a softmax over its
+# disparity planes against the dataset's disparity maps. With the occupancy loss alone the features learn only
+# through the encoder's global latent, and the sim model's 8^3 prediction stayed the same for every input (the
+# prior: "the lowest row is occupied", soft IoU 0.15) through the first 600 steps of two runs.
+plane_loss_weight: 0.3
 batch_size: 4
 epochs: 30
 lr: 0.001

@@ -45,6 +45,9 @@ class TrainingConfig:
     grad_clip_norm: float = spec(0.0, ge=0.0, doc="clip the gradient norm to this (0 = off)")
     level_weights: tuple[float, float, float, float] = spec(PAPER_LEVEL_WEIGHTS,
                                                             doc="loss weight per level, coarse to fine")
+    plane_loss_weight: float = spec(0.0, ge=0.0, le=100.0,
+                                    doc="weight of the auxiliary cost-volume loss (cross-entropy of the planes "
+                                        "against the stored disparity; 0 = off, the paper's recipe)")
     decoder: str = spec("sparse", choices=("sparse", "dense"),
                         doc="decoder mode while training: sparse = gated by the ground truth of the level above "
                             "(teacher forcing, as the paper trains); dense = every voxel of every level")

@@ -73,17 +73,18 @@ def check_dataset_fits(root: Path, calib: dict[str, Any], model: StereoVoxelNetC
 
 
 def open_split(root: Path | str, split: str, on_error: str, allow_incomplete: bool,
-               input_size: tuple[int, int] | None = None) -> SimStereoDataset | None:
+               input_size: tuple[int, int] | None = None, load_depth: bool = False) -> SimStereoDataset | None:
     """One split of a dataset, or None when that split holds no samples.
 
-    `input_size` (width, height) px: images are area-averaged down to the network input (see SimStereoDataset).
+    `input_size` (width, height) px: images are area-averaged down to the network input; `load_depth`: items
+    also hold "disparity" and "depth" (see SimStereoDataset).
 
     Raises:
         DatasetError: not a dataset, incomplete (unless allowed), unreadable calib.
     """
     try:
         return SimStereoDataset(root, split=split, on_error=on_error, allow_incomplete=allow_incomplete,
-                                input_size=input_size)
+                                input_size=input_size, load_depth=load_depth)
     except DatasetError as exc:
         if "holds no samples" in str(exc):
             return None

@@ -39,11 +39,13 @@ class LossOutput:
         total: scalar tensor to back-propagate, sum_l w_l (1 - IoU_l).
         level_loss: 1 - IoU_l per decoded level (floats, coarse to fine).
         level_iou: soft IoU_l per decoded level (floats).
+        plane: the auxiliary cost-volume plane loss (nats) when it was used (already weighted into `total`).
     """
 
     total: torch.Tensor
     level_loss: tuple[float, ...]
     level_iou: tuple[float, ...]
+    plane: float | None = None
 
 
 def octree_iou_loss(probabilities: Sequence[torch.Tensor], targets: Sequence[torch.Tensor],
@@ -67,3 +69,62 @@ def octree_iou_loss(probabilities: Sequence[torch.Tensor], targets: Sequence[tor
     total = sum((w * (1.0 - iou) for w, iou in zip(weights, ious, strict=False)), zero)
     detached = [float(iou.detach()) for iou in ious]
     return LossOutput(total, tuple(1.0 - v for v in detached), tuple(detached))
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Auxiliary: the cost volume as a classifier of disparity planes
+# ---------------------------------------------------------------------------------------------------------------
+
+
+def plane_targets(disparity_px: torch.Tensor, planes: Sequence[int], feature_hw: tuple[int, int]) -> torch.Tensor:
+    """Soft plane labels of a cost volume from a full-resolution disparity map.
+
+    Each feature pixel covers an s x s block of the disparity map (s = H / h, a whole number); its disparity is
+    the block's median, converted to feature columns (x w / W), clipped to the planes' range and split between
+    the two planes that bracket it in proportion to closeness ("two-hot"), so a target between planes keeps its
+    sub-plane value. Pixels with no valid disparity (0: nothing hit within range) belong to plane 0 (infinity).
+
+    Args:
+        disparity_px: (B, H, W) disparity in pixels of the stored images (0 = invalid / infinitely far).
+        planes: the cost volume's plane shifts in feature columns, ascending from 0 (`plane_disparities`).
+        feature_hw: (h, w) of the cost volume.
+
+    Returns:
+        (B, P, h, w) targets summing to 1 over the planes.
+    """
+    b, height, width = disparity_px.shape
+    h, w = feature_hw
+    if height % h or width % w or height // h != width // w:
+        raise ValueError(f"a {height}x{width} disparity map does not cover a {h}x{w} cost volume in square blocks")
+    s = height // h
+    blocks = disparity_px.reshape(b, h, s, w, s).permute(0, 1, 3, 2, 4).reshape(b, h, w, s * s)
+    d = blocks.median(dim=-1).values * (w / width)
+    shifts = torch.tensor(planes, dtype=d.dtype, device=d.device)
+    if shifts[0] != 0 or bool((shifts[1:] <= shifts[:-1]).any()):
+        raise ValueError(f"planes must ascend from 0, got {list(planes)}")
+    d = d.clamp(0.0, float(shifts[-1]))
+    upper = torch.searchsorted(shifts, d.contiguous(), right=False).clamp(1, len(planes) - 1)
+    lower = upper - 1
+    frac = (d - shifts[lower]) / (shifts[upper] - shifts[lower])
+    targets = torch.zeros(b, len(planes), h, w, dtype=d.dtype, device=d.device)
+    targets.scatter_(1, lower.unsqueeze(1), (1.0 - frac).unsqueeze(1))
+    targets.scatter_add_(1, upper.unsqueeze(1), frac.unsqueeze(1))
+    return targets
+
+
+def plane_loss(cost_volume: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+    """Cross-entropy of a softmax over the cost volume's planes against soft plane targets, mean over pixels.
+
+    It teaches the feature extractor to match the two images at the planes' shifts, which the occupancy loss
+    alone, reaching the features only through the encoder's global latent, does slowly.
+
+    Args:
+        cost_volume: (B, P, h, w) matching scores (higher = the plane fits better).
+        targets: (B, P, h, w) from `plane_targets`.
+
+    Returns:
+        A scalar tensor (nats).
+    """
+    if cost_volume.shape != targets.shape:
+        raise ValueError(f"cost volume {tuple(cost_volume.shape)} and targets {tuple(targets.shape)} differ")
+    return -(targets * torch.log_softmax(cost_volume.float(), dim=1)).sum(dim=1).mean()

@@ -57,7 +57,7 @@ from simnav.training.data import (
     open_split,
     subset_indices,
 )
-from simnav.training.loss import LossOutput, octree_iou_loss
+from simnav.training.loss import LossOutput, octree_iou_loss, plane_loss, plane_targets
 from simnav.training.plots import plot_training_curves
 from simnav.training.state import (
     camera_dict,
@@ -75,7 +75,7 @@ TRAIN_LOG = "train_log.csv"
 VAL_LOG = "val_log.csv"
 LEVELS = tuple(range(1, NUM_LEVELS + 1))
 TRAIN_COLUMNS = ("step", "epoch", "batch", "loss", *(f"loss_l{lv}" for lv in LEVELS),
-                 *(f"soft_iou_l{lv}" for lv in LEVELS), "lr", "samples_per_s", "wall_s")
+                 *(f"soft_iou_l{lv}" for lv in LEVELS), "lr", "samples_per_s", "wall_s", "plane_loss")
 VAL_COLUMNS = ("step", "epoch", "kind", "samples", "loss", *(f"iou_l{lv}" for lv in LEVELS),
                *(f"cd_l{lv}" for lv in LEVELS), *(f"cd_undefined_l{lv}" for lv in LEVELS),
                "pred_empty_l4", "gt_empty_l4", "seconds")
@@ -89,7 +89,8 @@ _RUNTIME_FIELDS = ("decoder", "threshold", "channels_last")
 
 
 def train_step(model: StereoVoxelNet, optimizer: torch.optim.Optimizer, batch: dict[str, Any],
-               weights: Sequence[float], device: torch.device, grad_clip_norm: float = 0.0) -> LossOutput:
+               weights: Sequence[float], device: torch.device, grad_clip_norm: float = 0.0,
+               plane_weight: float = 0.0) -> LossOutput:
     """One optimizer update on one batch.
 
     Args:
@@ -101,16 +102,25 @@ def train_step(model: StereoVoxelNet, optimizer: torch.optim.Optimizer, batch: d
         weights: loss weight per level.
         device: where the model lives.
         grad_clip_norm: clip the global gradient norm to this (0 = no clipping).
+        plane_weight: weight of the auxiliary cost-volume plane loss (needs "disparity" (B, H, W) px in the
+            batch); 0 = the occupancy loss alone.
 
     Returns:
-        The loss of this batch (before the update).
+        The loss of this batch (before the update); `total` includes the plane loss, `plane` holds it alone.
     """
     left = batch["left"].to(device, non_blocking=True)
     right = batch["right"].to(device, non_blocking=True)
     grids = [g.to(device, non_blocking=True) for g in batch["voxel_grid"]]
     masks = [g > 0.5 for g in grids[:NUM_LEVELS - 1]] if model.decoder_mode == "sparse" else None
-    out = model(left, right, NUM_LEVELS, masks)
+    out = model(left, right, NUM_LEVELS, masks, keep_cost_volume=plane_weight > 0)
     loss = octree_iou_loss(out.probabilities, grids, weights)
+    if plane_weight > 0:
+        if "disparity" not in batch:
+            raise ValueError("the plane loss needs the batch's disparity maps (open the dataset with load_depth)")
+        volume = out.cost_volume
+        targets = plane_targets(batch["disparity"].to(device), model.planes, tuple(volume.shape[-2:]))
+        aux = plane_loss(volume, targets)
+        loss = dataclasses.replace(loss, total=loss.total + plane_weight * aux, plane=float(aux.detach()))
     optimizer.zero_grad(set_to_none=True)
     loss.total.backward()
     if grad_clip_norm > 0:
@@ -387,7 +397,8 @@ def train(data_dir: Path | str, model_preset: str, out_dir: Path | str, cfg: Tra
         raise ConfigError(f"{out} already holds a training run; continue it with --resume "
                           f"{out / 'checkpoints' / 'last.pt'} or choose another --out folder")
     input_size = (model_cfg.input_width_px, model_cfg.input_height_px)
-    train_set = open_split(root, "train", cfg.on_error, cfg.allow_incomplete, input_size)
+    train_set = open_split(root, "train", cfg.on_error, cfg.allow_incomplete, input_size,
+                           load_depth=cfg.plane_loss_weight > 0)
     if train_set is None:
         raise ConfigError(f"dataset {root}: the train split holds no samples")
     check_dataset_fits(root, train_set.calib, model_cfg, model_preset)
@@ -516,7 +527,8 @@ def _train_loop(cfg: TrainingConfig, model_cfg: StereoVoxelNetConfig, model_pres
                                  pin_memory=device.type == "cuda")
             t_prev = time.perf_counter()
             for batch in loader:
-                loss = train_step(model, optimizer, batch, cfg.level_weights, device, cfg.grad_clip_norm)
+                loss = train_step(model, optimizer, batch, cfg.level_weights, device, cfg.grad_clip_norm,
+                                  cfg.plane_loss_weight)
                 loss_value = float(loss.total.detach())
                 lr = optimizer.param_groups[0]["lr"]
                 scheduler.step()
@@ -529,7 +541,8 @@ def _train_loop(cfg: TrainingConfig, model_cfg: StereoVoxelNetConfig, model_pres
                 if step % cfg.log_every_steps == 0:
                     row = {"step": step, "epoch": epoch, "batch": batch_in_epoch, "loss": f"{loss_value:.6f}",
                            "lr": f"{lr:.6g}", "samples_per_s": f"{sps:.3f}",
-                           "wall_s": f"{wall_before + now - t_start:.1f}"}
+                           "wall_s": f"{wall_before + now - t_start:.1f}",
+                           "plane_loss": "" if loss.plane is None else f"{loss.plane:.6f}"}
                     for lv, part, iou in zip(LEVELS, loss.level_loss, loss.level_iou, strict=False):
                         row[f"loss_l{lv}"], row[f"soft_iou_l{lv}"] = f"{part:.6f}", f"{iou:.6f}"
                     train_log.write(row)

@@ -47,6 +47,8 @@ class NetworkOutput:
         stage_ms: wall time per stage (ms).
         active_voxels: computed voxels per decoded level, summed over the batch.
         level: the finest decoded level.
+        cost_volume: (B, P, h, w) matching scores per disparity plane (`plane_disparities` order) at 1/4 of the
+            input size, when the forward pass was asked to keep it (training's plane loss), else None.
     """
 
     probabilities: tuple[torch.Tensor, ...]
@@ -54,6 +56,7 @@ class NetworkOutput:
     stage_ms: dict[str, float] = field(default_factory=dict)
     active_voxels: tuple[int, ...] = ()
     level: int = 0
+    cost_volume: torch.Tensor | None = None
 
     @property
     def total_macs(self) -> int:
@@ -126,7 +129,7 @@ class StereoVoxelNet(nn.Module):
         return self
 
     def forward(self, left: torch.Tensor, right: torch.Tensor, max_level: int = 4,
-                masks: Sequence[torch.Tensor] | None = None) -> NetworkOutput:
+                masks: Sequence[torch.Tensor] | None = None, keep_cost_volume: bool = False) -> NetworkOutput:
         """Run the network.
 
         Args:
@@ -135,6 +138,7 @@ class StereoVoxelNet(nn.Module):
             max_level: decode levels 1..max_level only (early exit); straight mode needs 4.
             masks: sparse mode, training: ground-truth occupancy (B, g, g, g) bool of levels 1..max_level-1,
                 used instead of the predictions to gate the next level (teacher forcing).
+            keep_cost_volume: also return the cost volume (NetworkOutput.cost_volume).
 
         Returns:
             NetworkOutput with the probabilities of levels 1..max_level and the compute record.
@@ -169,7 +173,8 @@ class StereoVoxelNet(nn.Module):
                 latent = self.encoder(volume)
                 stage_ms["encoder"] = (time.perf_counter() - t0) * 1e3
             probs, active = self.decoder(latent, max_level, masks, sink, stage_ms)
-        return NetworkOutput(probs, dict(sink.macs), stage_ms, active, len(probs))
+        return NetworkOutput(probs, dict(sink.macs), stage_ms, active, len(probs),
+                             volume if keep_cost_volume else None)
 
     @torch.inference_mode()
     def infer(self, left: torch.Tensor, right: torch.Tensor, max_level: int = 4) -> NetworkOutput:
