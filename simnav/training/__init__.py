@@ -7,7 +7,7 @@ Importing this package imports torch.
 """
 
 from simnav.training.config import PAPER_LEVEL_WEIGHTS, TrainingConfig, load_training_config
-from simnav.training.loss import LossOutput, octree_iou_loss, soft_iou
+from simnav.training.loss import LossOutput, octree_iou_loss, plane_loss, plane_targets, soft_iou
 from simnav.training.state import export_weights, load_training_state
 from simnav.training.trainer import TrainResult, ValResult, train, train_step, validate
 
@@ -21,6 +21,8 @@ __all__ = [
     "load_training_config",
     "load_training_state",
     "octree_iou_loss",
+    "plane_loss",
+    "plane_targets",
     "soft_iou",
     "train",
     "train_step",

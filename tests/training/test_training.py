@@ -21,6 +21,8 @@ from simnav.training import (
     export_weights,
     load_training_state,
     octree_iou_loss,
+    plane_loss,
+    plane_targets,
     soft_iou,
     train,
     train_step,
@@ -101,6 +103,41 @@ def test_loss_falls_on_a_fixed_batch(dataset: Path) -> None:
     losses = [float(train_step(model, optimizer, batch, (0.30, 0.27, 0.23, 0.20), torch.device("cpu")).total.detach())
               for _ in range(6)]
     assert losses[-1] < losses[0] - 0.03, losses
+
+
+def test_plane_targets_split_block_medians_between_bracketing_planes() -> None:
+    disparity = torch.zeros(1, 4, 8)  # 2x4 feature pixels of 2x2 blocks; feature disparity = stored / 2
+    disparity[0, :2, 0:2] = 3.0  # 1.5 feature px: halfway between planes 1 and 2
+    disparity[0, :2, 2:4] = 8.0  # 4.0: exactly plane 4
+    disparity[0, :2, 4:6] = 100.0  # beyond the largest plane: clipped to it
+    disparity[0, 0, 6:8] = 2.0  # half the block invalid: the median (the lower middle value) is 0, infinity
+    targets = plane_targets(disparity, (0, 1, 2, 4), (2, 4))
+    assert targets.shape == (1, 4, 2, 4) and torch.allclose(targets.sum(1), torch.ones(1, 2, 4))
+    assert targets[0, :, 0, 0].tolist() == [0.0, 0.5, 0.5, 0.0]
+    assert targets[0, :, 0, 1].tolist() == [0.0, 0.0, 0.0, 1.0]
+    assert targets[0, :, 0, 2].tolist() == [0.0, 0.0, 0.0, 1.0]
+    assert targets[0, :, 0, 3].tolist() == targets[0, :, 1, 0].tolist() == [1.0, 0.0, 0.0, 0.0]
+    # A volume that scores the right planes highest has a lower loss than a flat one.
+    assert float(plane_loss(10 * targets, targets)) < float(plane_loss(torch.zeros_like(targets), targets))
+    with pytest.raises(ValueError, match="square blocks"):
+        plane_targets(torch.zeros(1, 4, 6), (0, 1), (2, 4))
+
+
+def test_plane_loss_trains_the_cost_volume(dataset: Path) -> None:
+    data = SimStereoDataset(dataset, "train", load_depth=True)
+    batch = torch.utils.data.default_collate([data[0], data[1]])
+    torch.set_num_threads(2)
+    model = build_model(load_model_config("tiny"), seed=0).train()
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+    steps = [train_step(model, optimizer, batch, (0.30, 0.27, 0.23, 0.20), torch.device("cpu"), plane_weight=1.0)
+             for _ in range(6)]
+    assert all(s.plane is not None and float(s.total.detach()) > sum(w * v for w, v in zip((0.3, 0.27, 0.23, 0.2),
+                                                                                  s.level_loss, strict=True))
+               for s in steps)
+    assert steps[-1].plane < steps[0].plane - 0.02, [s.plane for s in steps]
+    with pytest.raises(ValueError, match="disparity"):
+        train_step(model, optimizer, {k: v for k, v in batch.items() if k != "disparity"},
+                   (0.30, 0.27, 0.23, 0.20), torch.device("cpu"), plane_weight=1.0)
 
 
 def test_run_outputs_and_export(trained: Path, tmp_path: Path) -> None:
