@@ -1,13 +1,13 @@
 # StereoVoxelNet for simnav's ZED2-like rig (simnav.config.CameraConfig defaults): 448x256 px, fx = fy = 188 px,
-# baseline 0.12 m, camera 0.30 m above the ground, optical axis level.
+# baseline 0.12 m, camera 0.30 m above the ground, optical axis level, at the full render size.
 #
-# Input: the full 448x256 render, no resize (features 112x64, encoder flatten 256x2x4 = 2048, 3.7 M parameters).
-# On the 2 project cores this size is the largest that both trains and runs at the 10 Hz control rate:
-# - inference (benchmarks/network.py, channels_last, BN folded, sparse decoder): about 85 ms best case per frame
-#   (features 60, cost volume 16, encoder 1.5, decoder 6 ms); the dense decoder adds about 25 ms;
-# - training: about 1.3 samples/s at batch 2 (1.5 s a step; environment-facts.md: 3.5 GB), i.e. about 13 h for
-#   10 epochs of 6000 samples, against 0.45 samples/s and ~225 ms inference at 672x376 (which would also need
-#   a 1.5x upscaled render) and 2-3x that at 880x400.
+# Input: the full 448x256 render, no resize (features 112x64, encoder flatten 256x2x4 = 2048, 3.7 M parameters,
+# 4.70 G MACs: `simnav model-info --model sim-full`). Twice the depth resolution of the shipped `sim` preset
+# (224x128) at about 3.4x its MACs. On the 2 project cores:
+# - inference (benchmarks/network.py --model sim-full, channels_last, BN folded, sparse decoder): about 85 ms best
+#   case per frame (features 60, cost volume 16, encoder 1.5, decoder 6 ms); the dense decoder adds about 25 ms;
+# - training (benchmarks/train.py --model sim-full): about 0.65 samples/s at batch 4, so 10 epochs of the sim
+#   dataset's 15,536 training samples take about 66 h: a preset for a GPU (see README, Training).
 input_height_px: 256
 input_width_px: 448
 fx_px: 188.0
