@@ -28,10 +28,27 @@ def running_mean(values: np.ndarray, window: int) -> np.ndarray:
     return (c[idx] - c[lo]) / (idx - lo)
 
 
+def _level_weights(run_dir: Path) -> tuple[float, ...]:
+    """The run's occupancy loss weights per level (training.yaml), or the paper's."""
+    from simnav.config import read_yaml_mapping
+    from simnav.training.config import PAPER_LEVEL_WEIGHTS
+
+    path = run_dir / "training.yaml"
+    weights = read_yaml_mapping(path).get("level_weights") if path.is_file() else None
+    return tuple(float(w) for w in weights) if weights else PAPER_LEVEL_WEIGHTS
+
+
+def occupancy_loss(rows: list[dict[str, str]], weights: tuple[float, ...]) -> np.ndarray:
+    """Per row, the weighted occupancy loss sum_l w_l (1 - IoU_l), the part comparable with the validation loss."""
+    return np.array([sum(w * float(r[f"loss_l{lv}"]) for lv, w in enumerate(weights, start=1)
+                         if r.get(f"loss_l{lv}")) for r in rows])
+
+
 def plot_training_curves(run_dir: Path | str, name: str = "curves.png") -> Path:
     """Draw `run_dir/curves.png` from train_log.csv and val_log.csv (atomically).
 
-    Left: training loss per step (faint) and its running mean over 50 steps, validation loss (markers).
+    Left: training occupancy loss per step (faint) and its running mean over 50 steps, validation loss
+    (markers), and the auxiliary plane loss of the run on a right-hand axis when it used one.
     Right: validation IoU per level (subset validations as lines, end-of-epoch validations as markers).
     """
     import matplotlib
@@ -45,9 +62,15 @@ def plot_training_curves(run_dir: Path | str, name: str = "curves.png") -> Path:
     fig, (ax_loss, ax_iou) = plt.subplots(1, 2, figsize=(11, 4))
     if train:
         steps = np.array([int(r["step"]) for r in train])
-        loss = np.array([float(r["loss"]) for r in train])
+        loss = occupancy_loss(train, _level_weights(run_dir))
         ax_loss.plot(steps, loss, color="tab:blue", alpha=0.25, lw=0.8, label="train (per step)")
         ax_loss.plot(steps, running_mean(loss, 50), color="tab:blue", lw=1.8, label="train (mean of 50)")
+        planes = [(int(r["step"]), float(r["plane_loss"])) for r in train if r.get("plane_loss")]
+        if planes:
+            ax_plane = ax_loss.twinx()
+            ps, pv = np.array(planes).T
+            ax_plane.plot(ps, running_mean(pv, 50), color="tab:gray", lw=1.2, label="plane loss (mean of 50)")
+            ax_plane.set_ylabel("cost-volume plane loss (nats)")
     for kind, marker in (("subset", "o"), ("epoch", "s")):
         rows = [r for r in val if r["kind"] == kind]
         if not rows:
@@ -59,15 +82,22 @@ def plot_training_curves(run_dir: Path | str, name: str = "curves.png") -> Path:
             ax_iou.plot(steps, [float(r[f"iou_l{lv}"]) for r in rows], marker=marker, color=color,
                         lw=1 if kind == "subset" else 0, label=f"level {lv} ({kind})")
     ax_loss.set_xlabel("step")
-    ax_loss.set_ylabel("weighted 1 - soft IoU")
+    ax_loss.set_ylabel("occupancy loss: weighted 1 - soft IoU")
     ax_loss.set_title("loss")
     ax_iou.set_xlabel("step")
     ax_iou.set_ylabel("IoU (binarised, per sample)")
     ax_iou.set_title("validation IoU per level")
     for ax in (ax_loss, ax_iou):
         ax.grid(alpha=0.3)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7)
+        # One legend per panel, including the lines of a twin (plane loss) axis.
+        handles, labels = [], []
+        for a in fig.axes:
+            if a.get_shared_x_axes().joined(a, ax) or a is ax:
+                h, lab = a.get_legend_handles_labels()
+                handles += h
+                labels += lab
+        if handles:
+            ax.legend(handles, labels, fontsize=7)
     fig.tight_layout()
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=110)
