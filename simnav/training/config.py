@@ -51,6 +51,10 @@ class TrainingConfig:
     decoder: str = spec("sparse", choices=("sparse", "dense"),
                         doc="decoder mode while training: sparse = gated by the ground truth of the level above "
                             "(teacher forcing, as the paper trains); dense = every voxel of every level")
+    train_masks: str = spec("ground_truth", choices=("ground_truth", "union"),
+                            doc="sparse decoder gating while training: ground_truth (the paper) or union (ground "
+                                "truth or the model's own prediction >= threshold, so falsely occupied voxels' "
+                                "children are trained to be empty too)")
     threshold: float = spec(0.5, gt=0.0, lt=1.0, doc="occupancy probability counted as occupied in validation")
     val_split: str = spec("val", choices=("train", "val", "test"), doc="split used for validation")
     val_decoder: str = spec("sparse", choices=("sparse", "dense"),

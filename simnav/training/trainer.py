@@ -430,6 +430,7 @@ def _train_loop(cfg: TrainingConfig, model_cfg: StereoVoxelNetConfig, model_pres
     camera = calib_camera(train_set.calib)
     model = build_model(model_cfg, seed=cfg.seed)
     model.set_decoder_mode(cfg.decoder)
+    model.decoder.union_with_predictions = cfg.train_masks == "union"
     model.to(device).train()
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr, betas=(cfg.beta1, cfg.beta2),
                                  weight_decay=cfg.weight_decay)

@@ -187,3 +187,23 @@ def test_network_output_converts_to_an_occupancy_pyramid():
     pyr = out.pyramid(model.config.grid())
     assert pyr.max_level == 3 and pyr.probability(3).shape == (32, 32, 32)
     assert pyr.spec == model.config.grid()
+
+
+def test_union_gating_also_decodes_below_falsely_predicted_voxels():
+    dec = _decoder(2).eval()
+    masks = _surface_masks(1, seed=6)
+    latent = torch.rand(1, 128, generator=torch.Generator().manual_seed(7))
+    with torch.no_grad():
+        gt_only, _ = dec(latent, 4, masks)
+        dec.threshold = float(gt_only[0].median())  # an untrained decoder: call half of level 1 occupied
+        dec.union_with_predictions = True
+        union, _ = dec(latent, 4, masks)
+        union_dense = dec.decode_masked_dense(latent, 4, masks)
+    own = gt_only[0][0] >= dec.threshold
+    false_parents = own & ~masks[0][0]
+    assert false_parents.any(), "the random decoder should predict some voxel the ground truth leaves empty"
+    children = false_parents.repeat_interleave(2, 0).repeat_interleave(2, 1).repeat_interleave(2, 2)
+    assert (gt_only[1][0][children] == 0).all()  # ground-truth gating never computes them
+    assert (union[1][0][children] > 0).all()  # union gating does, so training can push them to empty
+    for a, b in zip(union, union_dense, strict=True):
+        assert (a - b).abs().max().item() < 1e-5

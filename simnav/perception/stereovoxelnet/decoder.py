@@ -14,9 +14,9 @@ Modes:
 - `straight`: the trunk only, one 64^3 output (no heads; upstream Voxel2D).
 - `dense`: the trunk plus the side heads, nothing masked (upstream Voxel2D_hie).
 - `sparse`: level 1 is dense. For level l+1 the mask M_l (the level-l prediction >= threshold, or a given
-  ground-truth mask) selects the active coarse voxels; only their children A_{l+1} (8 per active voxel) are
-  computed, with gather-GEMM sparse convolutions. Inactive voxels have probability exactly 0. An empty mask
-  means nothing deeper is computed (zero MACs).
+  ground-truth mask, or with `union_with_predictions` the union of both) selects the active coarse voxels; only
+  their children A_{l+1} (8 per active voxel) are computed, with gather-GEMM sparse convolutions. Inactive
+  voxels have probability exactly 0. An empty mask means nothing deeper is computed (zero MACs).
 
 What sparse computes, exactly: the dense decoder in which (i) the input of level l+1 is F_l * M_l, (ii) after
 every transposed conv, the valid conv and their BN + ReLU, features outside A_{l+1} are set to 0 (A is placed one
@@ -94,6 +94,9 @@ class OctreeDecoder(nn.Module):
             raise ValueError(f"decoder mode must be straight, dense or sparse, got {mode!r}")
         self.mode = mode
         self.threshold = threshold
+        # Training option: gate by ground truth OR own prediction, so the finer levels also learn to empty the
+        # children of falsely occupied voxels, which they meet when deployed (ground truth alone never shows them).
+        self.union_with_predictions = False
         self.deconv1 = UpBlock(latent, 64, 5, 0, 2)
         self.deconv2 = UpBlock(64, 32, 5, 1, 2)
         self.deconv3 = UpBlock(32, 16, 6, 1, 3)
@@ -172,6 +175,8 @@ class OctreeDecoder(nn.Module):
         mask = masks[level - 1].to(device=p.device, dtype=torch.bool)
         if mask.shape != p.shape:
             raise ValueError(f"mask of level {level} has shape {tuple(mask.shape)}, expected {tuple(p.shape)}")
+        if self.union_with_predictions:
+            mask = mask | (p >= self.threshold).detach()
         return mask
 
     def _sparse_levels(self, x: torch.Tensor, p: torch.Tensor, max_level: int,
