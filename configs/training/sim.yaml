@@ -11,6 +11,10 @@
 # through the encoder's global latent, and the sim model's 8^3 prediction stayed the same for every input (the
 # prior: "the lowest row is occupied", soft IoU 0.15) through the first 600 steps of two runs.
 plane_loss_weight: 0.3
+# And a second one: the sparse decoder is gated by the ground truth OR its own prediction while training, so the
+# finer levels also learn to empty the children of voxels it wrongly calls occupied, which is what they meet when
+# deployed; ground-truth gating alone left the deployed (own-mask) validation loss at 0.86 against 0.54 in training.
+train_masks: union
 batch_size: 4
 epochs: 30
 lr: 0.001
