@@ -4,7 +4,11 @@ Runs the tiny sweep (configs/sweeps/tiny.yaml: short oracle trials at a small ca
 configuration into a fresh folder, and prints a markdown table with the machine and its load (other jobs on the
 machine slow every row; the load average is printed before and after so the figures can be judged).
 
-    python benchmarks/sweep_scaling.py [--seeds 6] [--workers 1 2] [--no-ray]
+    python benchmarks/sweep_scaling.py [--seeds 6] [--sim-seconds 2] [--workers 1 2] [--no-ray]
+
+One local worker runs the trials in this process; more workers start a fresh process per trial (about 1-2 s of
+imports here), so short trials understate the pool's scaling: use --sim-seconds 20 or more for figures that
+reflect real sweeps (BARN trials run 10-100 simulated seconds).
 """
 
 from __future__ import annotations
@@ -46,13 +50,16 @@ def measure(spec, workers: int, executor: str) -> tuple[int, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=6, help="seeds per configuration (2 configurations)")
+    parser.add_argument("--sim-seconds", type=float, default=2.0, help="simulated seconds per trial (its timeout)")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="local pool sizes to measure")
     parser.add_argument("--ray-cpus", type=int, default=2, help="CPUs of the local Ray instance")
     parser.add_argument("--no-ray", action="store_true", help="skip the Ray row")
     args = parser.parse_args()
     logging.basicConfig(level=logging.WARNING)
 
-    spec = dataclasses.replace(load_sweep(configs_dir() / "sweeps" / "tiny.yaml"), seeds=tuple(range(args.seeds)))
+    tiny = load_sweep(configs_dir() / "sweeps" / "tiny.yaml")
+    spec = dataclasses.replace(tiny, seeds=tuple(range(args.seeds)),
+                               overrides=(*tiny.overrides, f"trial.timeout_s={args.sim_seconds:g}"))
     runs = [("local", w) for w in args.workers] + ([] if args.no_ray else [("ray", args.ray_cpus)])
     load_before = os.getloadavg()
     rows = []
@@ -65,7 +72,8 @@ def main() -> None:
     print(f"Machine: {cpu_name()}, {os.cpu_count()} cores; load average (1/5/15 min) before "
           f"{'/'.join(f'{x:.1f}' for x in load_before)}, after {'/'.join(f'{x:.1f}' for x in load_after)}.")
     print(f"Sweep: configs/sweeps/tiny.yaml with {args.seeds} seeds ({len(spec.variants()) * args.seeds} trials of "
-          f"2 s simulated time, oracle perception, 160x96 camera); wall time includes process start-up.\n")
+          f"{args.sim_seconds:g} s simulated time, oracle perception, 160x96 camera); wall time includes process "
+          "start-up.\n")
     print("| executor | workers | trials | wall s | trials / hour | speed-up vs 1 local |")
     print("|---|---|---|---|---|---|")
     for executor, workers, ran, wall, per_hour in rows:
