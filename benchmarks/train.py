@@ -21,7 +21,7 @@ from common import machine, markdown_table
 from network import box_scene_masks
 
 from simnav.perception.stereovoxelnet import build_model, load_model_config
-from simnav.training import PAPER_LEVEL_WEIGHTS, train_step
+from simnav.training import TrainingConfig, load_training_config, train_step
 
 log = logging.getLogger("benchmarks.train")
 
@@ -36,38 +36,41 @@ def synthetic_batch(batch_size: int, height: int, width: int, seed: int = 0) -> 
             "voxel_grid": [torch.cat([g[level] for g in grids]).float() for level in range(4)]}
 
 
-def dataset_batch(root: str, batch_size: int) -> dict[str, object]:
-    """The first `batch_size` train samples of a dataset (read while incomplete too)."""
+def dataset_batch(root: str, batch_size: int, input_size: tuple[int, int]) -> dict[str, object]:
+    """The first `batch_size` train samples of a dataset (read while incomplete too), with disparity maps."""
     from simnav.data.dataset import SimStereoDataset
 
-    data = SimStereoDataset(root, "train", allow_incomplete=True)
+    data = SimStereoDataset(root, "train", allow_incomplete=True, input_size=input_size, load_depth=True)
     return torch.utils.data.default_collate([data[i] for i in range(batch_size)])
 
 
-def measure(preset: str, batch: dict[str, object], decoder: str, steps: int) -> list[float]:
-    """Step times (s) of `steps` optimizer steps after one warm-up step."""
+def measure(preset: str, batch: dict[str, object], decoder: str, steps: int, training: TrainingConfig) -> list[float]:
+    """Step times (s) of `steps` optimizer steps after one warm-up step, as `training` trains."""
     model = build_model(load_model_config(preset), seed=0)
     model.set_decoder_mode(decoder)
+    model.decoder.union_with_predictions = training.train_masks == "union"
     model.train()
+    plane_weight = training.plane_loss_weight if "disparity" in batch else 0.0
     optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
     times = []
     for i in range(steps + 1):
         t0 = time.perf_counter()
-        train_step(model, optimizer, batch, PAPER_LEVEL_WEIGHTS, torch.device("cpu"))
+        train_step(model, optimizer, batch, training.level_weights, torch.device("cpu"), plane_weight=plane_weight)
         if i:
             times.append(time.perf_counter() - t0)
     return times
 
 
-def run(preset: str, data: str | None, batch_sizes: list[int], decoders: list[str], steps: int) -> list[list[object]]:
+def run(preset: str, data: str | None, batch_sizes: list[int], decoders: list[str], steps: int,
+        training: TrainingConfig) -> list[list[object]]:
     """One table row per (decoder, batch size)."""
     cfg = load_model_config(preset)
     rows: list[list[object]] = []
     for decoder in decoders:
         for bs in batch_sizes:
-            batch = (dataset_batch(data, bs) if data else
+            batch = (dataset_batch(data, bs, (cfg.input_width_px, cfg.input_height_px)) if data else
                      synthetic_batch(bs, cfg.input_height_px, cfg.input_width_px))
-            times = measure(preset, batch, decoder, steps)
+            times = measure(preset, batch, decoder, steps, training)
             med = statistics.median(times)
             rows.append([preset, f"{cfg.input_width_px}x{cfg.input_height_px}", decoder, bs, f"{med:.2f}",
                          f"{min(times):.2f}", f"{bs / med:.2f}"])
@@ -82,6 +85,8 @@ def main() -> None:
     parser.add_argument("--batch-sizes", type=int, nargs="+", default=[1, 2, 4])
     parser.add_argument("--decoders", nargs="+", default=["sparse"], choices=("sparse", "dense"))
     parser.add_argument("--steps", type=int, default=4)
+    parser.add_argument("--training", default="sim",
+                        help="training preset whose plane loss and mask gating are timed (plane loss: --data only)")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--no-deterministic", action="store_true",
                         help="torch's default kernels (simnav train uses deterministic ones)")
@@ -90,11 +95,14 @@ def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     torch.set_num_threads(args.threads)
     torch.use_deterministic_algorithms(not args.no_deterministic, warn_only=True)
-    rows = run(args.model, args.data, args.batch_sizes, args.decoders, args.steps)
+    training = load_training_config([args.training])
+    rows = run(args.model, args.data, args.batch_sizes, args.decoders, args.steps, training)
     if args.tiny:
-        rows += run("tiny", None, args.batch_sizes, args.decoders, args.steps)
+        rows += run("tiny", None, args.batch_sizes, args.decoders, args.steps, training)
     print(f"Training throughput ({machine()}; deterministic kernels: {not args.no_deterministic}; "
-          f"data: {args.data or 'synthetic'}; median of {args.steps} steps after a warm-up)\n")
+          f"data: {args.data or 'synthetic'}; training preset {args.training}: plane loss weight "
+          f"{training.plane_loss_weight if args.data else 0.0:g}, {training.train_masks} gating; "
+          f"median of {args.steps} steps after a warm-up)\n")
     print(markdown_table(["preset", "input", "decoder", "batch", "s/step (median)", "s/step (best)",
                           "samples/s"], rows))
 
