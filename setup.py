@@ -8,6 +8,7 @@ simnav.resources finds them; a source checkout or an editable install reads them
 from setuptools import find_packages, setup
 
 setup(
-    packages=find_packages(include=["simnav", "simnav.*", "agents"]) + ["simnav._share.worlds", "simnav._share.configs"],
+    packages=[*find_packages(include=["simnav", "simnav.*", "agents"]), "simnav._share.worlds",
+              "simnav._share.configs"],
     package_dir={"simnav._share.worlds": "worlds", "simnav._share.configs": "configs"},
 )
