@@ -60,6 +60,7 @@ def plot_training_curves(run_dir: Path | str, name: str = "curves.png") -> Path:
     train = _read(run_dir / "train_log.csv")
     val = _read(run_dir / "val_log.csv")
     fig, (ax_loss, ax_iou) = plt.subplots(1, 2, figsize=(11, 4))
+    ax_plane = None
     if train:
         steps = np.array([int(r["step"]) for r in train])
         loss = occupancy_loss(train, _level_weights(run_dir))
@@ -87,15 +88,13 @@ def plot_training_curves(run_dir: Path | str, name: str = "curves.png") -> Path:
     ax_iou.set_xlabel("step")
     ax_iou.set_ylabel("IoU (binarised, per sample)")
     ax_iou.set_title("validation IoU per level")
-    for ax in (ax_loss, ax_iou):
+    # One legend per panel; the loss panel's includes the plane-loss line of its twin axis.
+    for ax, twin in ((ax_loss, ax_plane), (ax_iou, None)):
         ax.grid(alpha=0.3)
-        # One legend per panel, including the lines of a twin (plane loss) axis.
-        handles, labels = [], []
-        for a in fig.axes:
-            if a.get_shared_x_axes().joined(a, ax) or a is ax:
-                h, lab = a.get_legend_handles_labels()
-                handles += h
-                labels += lab
+        handles, labels = ax.get_legend_handles_labels()
+        if twin is not None:
+            twin_handles, twin_labels = twin.get_legend_handles_labels()
+            handles, labels = handles + twin_handles, labels + twin_labels
         if handles:
             ax.legend(handles, labels, fontsize=7)
     fig.tight_layout()
