@@ -37,6 +37,18 @@ def test_round_trip_restores_weights_config_camera_and_extra(saved):
     assert sparse.model.decoder_mode == "sparse"
 
 
+def test_normalised_encoder_round_trips_and_keeps_upstream_keys_otherwise(tmp_path):
+    plain = build_model(tiny_config(), seed=0)
+    assert not any(".bn_" in k for k in plain.state_dict())  # upstream checkpoints keep loading
+    cfg = tiny_config(encoder_norm="batch")
+    model = build_model(cfg, seed=1).eval()
+    path = save_checkpoint(tmp_path / "bn.pt", model, cfg, CameraConfig().model())
+    ckpt = load_checkpoint(path, expected_config=cfg)
+    assert ckpt.config.encoder_norm == "batch"
+    left, right = images()
+    assert torch.equal(ckpt.model.infer(left, right).probabilities[-1], model.infer(left, right).probabilities[-1])
+
+
 def test_perceiver_runs_a_network_on_a_render_twice_its_input_size(saved):
     _, model, cfg, camera = saved
     big = dataclasses.replace(camera, width_px=2 * cfg.input_width_px, height_px=2 * cfg.input_height_px,
@@ -70,6 +82,8 @@ def test_mismatches_fail_with_a_one_line_error(saved, tmp_path):
         load_checkpoint(path, expected_config=tiny_config(input_width_px=192))
     with pytest.raises(CheckpointError, match="straight"):
         load_checkpoint(path, expected_config=dataclasses.replace(cfg, decoder="straight"))
+    with pytest.raises(CheckpointError, match="encoder_norm"):
+        load_checkpoint(path, expected_config=dataclasses.replace(cfg, encoder_norm="batch"))
     junk = tmp_path / "junk.pt"
     junk.write_bytes(b"not a checkpoint")
     with pytest.raises(CheckpointError, match="cannot be read"):

@@ -1,3 +1,4 @@
+import pytest
 import torch
 from svn_helpers import images, tiny_config
 
@@ -11,9 +12,10 @@ def soft_iou_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     return 1 - (inter + 1) / ((pred + target - pred * target).sum() + 1)
 
 
-def test_tiny_network_trains_on_a_fixed_target():
+@pytest.mark.parametrize("encoder_norm", ["none", "batch"])
+def test_tiny_network_trains_on_a_fixed_target(encoder_norm):
     torch.manual_seed(0)
-    model = build_model(tiny_config(decoder="dense"), seed=0).train()
+    model = build_model(tiny_config(decoder="dense", encoder_norm=encoder_norm), seed=0).train()
     left, right = images(batch=2, seed=1)
     gen = torch.Generator().manual_seed(2)
     fine = torch.zeros(2, 64, 64, 64)

@@ -30,7 +30,7 @@ FORMAT = "simnav-stereovoxelnet/1"
 # Fields that fix the weights' meaning: input size, camera geometry of the cost volume, ROI, planes, widths.
 _GEOMETRY_FIELDS = ("input_height_px", "input_width_px", "fx_px", "baseline_m", "n_voxels", "voxel_size_m",
                     "x_min_m", "y_min_m", "z_min_m", "alpha", "max_disparity_px", "drop_smallest", "cost_volume",
-                    "latent")
+                    "latent", "encoder_norm")
 # Camera fields the network depends on (near/far are renderer clip planes).
 _CAMERA_FIELDS = ("width_px", "height_px", "fx_px", "fy_px", "cx_px", "cy_px", "baseline_m")
 

@@ -60,6 +60,8 @@ class StereoVoxelNetConfig:
                         doc="straight = 64^3 only; dense = all levels unmasked; sparse = masked by the previous level")
     threshold: float = spec(0.5, gt=0.0, lt=1.0, doc="occupancy probability at which a voxel counts as occupied")
     latent: int = spec(128, choices=(128,), doc="latent vector size between encoder and decoder")
+    encoder_norm: str = spec("none", choices=("none", "batch"),
+                             doc="none = upstream encoder; batch = BatchNorm after its convs and first two linears")
     channels_last: bool = spec(True, doc="run the 2D layers in channels_last memory format (3-4x faster on CPU)")
 
     def __post_init__(self) -> None:

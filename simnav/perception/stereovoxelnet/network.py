@@ -87,7 +87,8 @@ class StereoVoxelNet(nn.Module):
         self.features = FeatureExtractor()
         self.reduction = ChannelReduction()
         self.cost_volume = InterlaceCostVolume(self.planes)
-        self.encoder = Encoder(len(self.planes), config.feature_height, config.feature_width, config.latent)
+        self.encoder = Encoder(len(self.planes), config.feature_height, config.feature_width, config.latent,
+                               config.encoder_norm)
         self.decoder = OctreeDecoder(config.decoder, config.latent, config.threshold)
         init_weights(self)
         if config.channels_last:
