@@ -3,13 +3,13 @@
 Diagnoses where StereoVoxelNet's training stalls. The feature extractor and the matching layers are taken out:
 each sample's cost volume is replaced by its ground-truth plane targets (`simnav.training.loss.plane_targets` of
 the stored disparity: a one- or two-hot vector over the planes per feature pixel), so the encoder sees exactly
-where every surface is. The encoder and decoder then train on `--samples` samples (batch 4, Adam 1e-3, the
+where every surface is. The encoder and decoder then train on `--samples` samples (batch 4, Adam at `--lr`, the
 level-1 soft-IoU loss alone) and the binarised 8^3 IoU on those same samples is reported every `--every` steps.
 As a reference the decoder alone trains on free per-sample latent vectors (what any encoder could at best hand
 it). A variant that cannot memorise a few samples from perfect input will not learn the task from images.
 
     python benchmarks/encoder_capacity.py --data /work/data/sim [--model sim] [--samples 16] [--steps 300]
-                                          [--variants free none batch] [--threads 1]
+                                          [--variants free none batch] [--lr 1e-3] [--threads 1]
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ def binary_iou(prob: torch.Tensor, target: torch.Tensor) -> float:
 
 
 def run_variant(variant: str, volumes: torch.Tensor, grids: torch.Tensor, steps: int, every: int,
-                seed: int) -> list[float]:
+                seed: int, lr: float = 1e-3) -> list[float]:
     """Train one variant; returns the 8^3 IoU on the training samples after every `every` steps."""
     torch.manual_seed(seed)
     n, planes, h, w = volumes.shape
@@ -60,7 +60,7 @@ def run_variant(variant: str, volumes: torch.Tensor, grids: torch.Tensor, steps:
 
         def encode(idx: torch.Tensor) -> torch.Tensor:
             return encoder(volumes[idx])
-    optimizer = torch.optim.Adam(params, lr=1e-3)
+    optimizer = torch.optim.Adam(params, lr=lr)
     rng = np.random.default_rng(seed)
     curve = []
     for step in range(1, steps + 1):
@@ -91,6 +91,7 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=100)
     parser.add_argument("--variants", nargs="+", default=["free", "none", "batch"],
                         choices=["free", "none", "batch"])
+    parser.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
@@ -106,11 +107,11 @@ def main() -> None:
     rows = []
     for variant in args.variants:
         t0 = time.perf_counter()
-        curve = run_variant(variant, volumes, grids, args.steps, args.every, args.seed)
+        curve = run_variant(variant, volumes, grids, args.steps, args.every, args.seed, args.lr)
         name = {"free": "decoder on free latents", "none": "encoder, upstream", "batch": "encoder, norm=batch"}
         rows.append([name[variant], *[f"{v:.3f}" for v in curve], f"{time.perf_counter() - t0:.0f}"])
     print(f"# 8^3 IoU on {args.samples} training samples from ground-truth plane volumes ({args.model} preset, "
-          f"{len(planes)} planes, {hw[0]}x{hw[1]})\n{machine()}, {args.threads} thread(s)\n")
+          f"{len(planes)} planes, {hw[0]}x{hw[1]}, lr {args.lr:g})\n{machine()}, {args.threads} thread(s)\n")
     steps = [f"step {s}" for s in range(args.every, args.steps + 1, args.every)]
     print(markdown_table(["variant", *steps, "s"], rows))
 
