@@ -198,7 +198,8 @@ class PerceptionConfig:
     backend: str = spec("sgbm", choices=("oracle", "sgbm", "stereovoxelnet"))
     checkpoint: str | None = spec(None, doc="StereoVoxelNet checkpoint path; None = the shipped one")
     model: str = spec("sim", doc="StereoVoxelNet preset under configs/models/ (or a YAML path) when no checkpoint")
-    threads: int = spec(2, ge=1, le=256, doc="torch intra-op threads")
+    threads: int = spec(2, ge=1, le=256, doc="threads of the backend (torch intra-op, OpenCV); a sweep with "
+                        "several workers sets cores // workers unless its `set` or grid names this key")
     sgbm: SgbmConfig = field(default_factory=SgbmConfig)
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import cv2
+
 from simnav.config import SimnavConfig
 from simnav.perception.base import Perceiver
 from simnav.perception.oracle import OraclePerceiver
@@ -21,6 +23,8 @@ def make_perceiver(cfg: SimnavConfig) -> Perceiver:
     if backend == "oracle":
         return OraclePerceiver(grid)
     if backend == "sgbm":
+        # OpenCV's default is one thread per core; trials running side by side would oversubscribe the cores.
+        cv2.setNumThreads(cfg.perception.threads)
         return SgbmPerceiver(grid, cfg.perception.sgbm)
     from simnav.perception.network_backend import StereoVoxelNetPerceiver
 

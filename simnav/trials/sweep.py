@@ -16,14 +16,21 @@ Every combination is checked (config keys and values, worlds) before any trial r
 of its own (its own pybullet client) and writes `<out>/<config id>/<world>/seed<N>/`; a trial whose metrics.json
 exists is done and is not run again, so an interrupted sweep resumes where it stopped. A trial that raises is
 recorded with its error and the sweep goes on.
+
+Trials side by side share the cores: each gets `perception.threads` = cores // workers (1 per Ray task, which
+holds one CPU) unless the sweep's `set` or grid names that key. Oversubscribed torch threads of two processes on
+two cores made network perception about 15x slower (0.63 s instead of 39 ms a frame), so the robot drove on stale
+maps and the compute it logged was that of the ticks it managed, not of the policy.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 import logging
 import multiprocessing
+import os
 import re
 import traceback
 from collections.abc import Sequence
@@ -136,10 +143,12 @@ class TrialJob:
     configs: tuple[str, ...]
     overrides: tuple[str, ...]
     out_dir: str
+    threads: int | None = None
 
     def config(self) -> SimnavConfig:
-        """The trial's resolved config."""
-        return load_config(SimnavConfig, self.configs, (*self.overrides, f"seed={self.seed}"))
+        """The trial's resolved config; `threads` (the trial's share of the cores) yields to an explicit override."""
+        share = (f"perception.threads={self.threads}",) if self.threads else ()
+        return load_config(SimnavConfig, self.configs, (*share, *self.overrides, f"seed={self.seed}"))
 
 
 def sweep_jobs(spec: SweepSpec, out_dir: Path) -> list[TrialJob]:
@@ -165,6 +174,14 @@ def validate_sweep(spec: SweepSpec, jobs: Sequence[TrialJob]) -> None:
             raise ConfigError(f"sweep {spec.name}, grid point {job.config_id}: {exc}") from None
     for world in spec.worlds:
         resolve_world(world)
+
+
+def available_cores() -> int:
+    """Cores this process may run on (the affinity mask where the OS has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
 
 
 def trial_done(folder: Path) -> bool:
@@ -236,6 +253,9 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, workers: int = 1, progress: 
     jobs = sweep_jobs(spec, out_dir)
     validate_sweep(spec, jobs)
     todo = [j for j in jobs if not trial_done(Path(j.out_dir))]
+    if executor == "ray" or workers > 1:
+        threads = 1 if executor == "ray" else max(1, available_cores() // workers)
+        todo = [dataclasses.replace(j, threads=threads) for j in todo]
     ray_executor = None
     if executor == "ray" and todo:
         from simnav.trials.ray_executor import RayExecutor  # noqa: PLC0415 - optional dependency

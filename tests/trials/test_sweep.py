@@ -132,3 +132,33 @@ def test_a_bad_grid_key_is_refused_before_any_trial_runs(tmp_path, monkeypatch):
     with pytest.raises(ConfigError, match="no_such_key"):
         run_sweep(spec, tmp_path / "out", progress=False)
     assert not (tmp_path / "out").exists()
+
+
+def test_trials_side_by_side_get_their_share_of_the_cores_unless_the_sweep_sets_it(tmp_path, monkeypatch):
+    ran = []
+    monkeypatch.setattr(sweep_module, "available_cores", lambda: 8)
+    monkeypatch.setattr(sweep_module, "run_job", lambda job: ran.append(job) or {})
+    monkeypatch.setattr(sweep_module.multiprocessing, "get_context", lambda kind: InlinePoolContext())
+    monkeypatch.setattr("simnav.trials.summary.write_summary", lambda rows, out, name: None)
+    run_sweep(load_sweep(TINY), tmp_path / "pool", workers=4, progress=False)
+    assert ran and all(job.config().perception.threads == 2 for job in ran)  # 8 cores / 4 workers
+    spec = dataclasses.replace(load_sweep(TINY), overrides=(*load_sweep(TINY).overrides, "perception.threads=3"))
+    ran.clear()
+    run_sweep(spec, tmp_path / "explicit", workers=4, progress=False)
+    assert ran and all(job.config().perception.threads == 3 for job in ran)
+
+
+class InlinePoolContext:
+    """A stand-in for multiprocessing's spawn context whose pool runs jobs in this process."""
+
+    def Pool(self, processes, maxtasksperchild):  # noqa: N802 - the multiprocessing API's name
+        return self
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def imap_unordered(self, fn, jobs):
+        return (dict(fn(job), config_id=job.config_id, world=job.world, seed=job.seed) for job in jobs)
