@@ -1,7 +1,9 @@
 """`simnav eval`: the SGBM pipeline and StereoVoxelNet (dense and sparse decoder) on the same dataset frames.
 
 The result is a table like the paper's Table III: IoU and Chamfer distance per octree level, executed MACs,
-parameters and CPU milliseconds per frame, written as results.md and results.json. Conventions (paper, facts file
+parameters and CPU milliseconds per frame, written as results.md and results.json. A last row, where the dataset
+has a train split, is the constant prior (simnav.training.prior): the grid of where training samples are usually
+occupied, the same for every frame; a method has to beat it to be using its images. Conventions (paper, facts file
 section 6): IoU per sample on binary grids with +1 smoothing, averaged over samples; Chamfer distance in m^2
 (squared nearest-neighbour distances, mean per cloud, both directions summed) over the voxel centres, averaged
 over the samples where it is defined; a sample with exactly one empty cloud has no CD and is counted instead.
@@ -36,14 +38,17 @@ from simnav.perception.network_backend import StereoVoxelNetPerceiver, shipped_c
 from simnav.perception.sgbm import SgbmPerceiver
 from simnav.perception.stereovoxelnet import load_checkpoint
 from simnav.training.data import calib_camera, calib_grid, check_dataset_fits, open_split, subset_indices
+from simnav.training.prior import OccupancyPrior
 from simnav.types import CameraModel, StereoFrame
 from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec
 
 log = logging.getLogger(__name__)
 
-METHODS = ("sgbm", "network_dense", "network_sparse")
+METHODS = ("sgbm", "network_dense", "network_sparse", "prior")
 LABELS = {"sgbm": "SGBM pipeline (OpenCV StereoSGBM)", "network_dense": "StereoVoxelNet, dense decoder",
-          "network_sparse": "StereoVoxelNet, sparse decoder"}
+          "network_sparse": "StereoVoxelNet, sparse decoder", "prior": "Constant prior (no images; reference)"}
+#: Training samples (spread evenly over the train split) the constant prior is fitted on.
+PRIOR_SAMPLES = 300
 
 
 def load_frame(root: Path, sid: str, camera: CameraModel, n_voxels: int,
@@ -165,8 +170,11 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
     sparse, _ = _network(path, camera, "sparse", root, calib, grid)
     perceivers: dict[str, Perceiver] = {"sgbm": SgbmPerceiver(grid, sgbm or SgbmConfig()),
                                         "network_dense": dense, "network_sparse": sparse}
+    prior = _fit_prior(root, grid, allow_incomplete, skip_bad)
+    if prior is not None:
+        perceivers["prior"] = prior
     ids = [dataset.ids[i] for i in subset_indices(len(dataset), num or 0)]
-    tallies = {m: _Tally() for m in METHODS}
+    tallies = {m: _Tally() for m in perceivers}
     skipped: list[dict[str, str]] = []
     warmed = False
     from tqdm import tqdm
@@ -195,7 +203,10 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
         raise DatasetError(f"dataset {root}: no frame of the {split} split could be read; first error: "
                            f"{skipped[0]['error'] if skipped else 'none'}")
     methods = {name: {"label": LABELS[name], **tallies[name].summary(),
-                      "parameters": None if name == "sgbm" else params} for name in METHODS}
+                      "parameters": params if name.startswith("network") else None} for name in perceivers}
+    if prior is not None:
+        methods["prior"]["fit"] = {"train_samples": prior.samples, "fractions": list(prior.fractions),
+                                   "train_iou": list(prior.fit_iou)}
     ckpt_extra = load_checkpoint(path).extra
     results = {
         "dataset": str(root.resolve()), "split": split, "frames": evaluated, "requested_frames": len(ids),
@@ -222,6 +233,22 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
                                                          default=_json_default) + "\n")
         (staging / "results.md").write_text(format_results(results))
     return EvalReport(out, results)
+
+
+def _fit_prior(root: Path, grid: VoxelGridSpec, allow_incomplete: bool, skip_bad: bool) -> OccupancyPrior | None:
+    """The constant prior of up to PRIOR_SAMPLES train samples; None when the dataset has no train split."""
+    train = open_split(root, "train", "raise", allow_incomplete)
+    if train is None:
+        return None
+    pyramids = []
+    for i in subset_indices(len(train), PRIOR_SAMPLES):
+        try:
+            pyramids.append(read_pyramid_npz(root / sample_paths(train.ids[i])["occupancy"], train.n_voxels))
+        except DatasetError as exc:
+            if not skip_bad:
+                raise DatasetError(f"{exc} (pass --skip-bad to skip bad samples)") from None
+            log.warning("constant prior: skipping train sample %s: %s", train.ids[i], exc)
+    return OccupancyPrior(grid, pyramids) if pyramids else None
 
 
 def _json_default(value: Any) -> Any:

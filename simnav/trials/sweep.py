@@ -252,7 +252,10 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, workers: int = 1, progress: 
     out_dir = Path(out_dir)
     jobs = sweep_jobs(spec, out_dir)
     validate_sweep(spec, jobs)
-    todo = [j for j in jobs if not trial_done(Path(j.out_dir))]
+    # Run world by world, seed by seed, every grid point side by side: a sweep stopped early then holds
+    # comparable configurations on the same worlds instead of the first configurations only.
+    todo = sorted((j for j in jobs if not trial_done(Path(j.out_dir))),
+                  key=lambda j: (spec.worlds.index(j.world), spec.seeds.index(j.seed)))
     if executor == "ray" or workers > 1:
         threads = 1 if executor == "ray" else max(1, available_cores() // workers)
         todo = [dataclasses.replace(j, threads=threads) for j in todo]

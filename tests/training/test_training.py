@@ -159,17 +159,19 @@ def test_eval_writes_the_table(dataset: Path, trained: Path, tmp_path: Path) -> 
     out = tmp_path / "eval"
     evaluate(dataset, out, split="test", checkpoint=weights, num=2)
     results = json.loads((out / "results.json").read_text())
-    assert set(results["methods"]) == {"sgbm", "network_dense", "network_sparse"}
+    assert set(results["methods"]) == {"sgbm", "network_dense", "network_sparse", "prior"}
+    assert results["methods"]["prior"]["fit"]["train_samples"] == len(SimStereoDataset(dataset, "train"))
     assert results["frames"] == 2
     for name, m in results["methods"].items():
         assert [lv["level"] for lv in m["levels"]] == [1, 2, 3, 4]
         assert all(0.0 <= lv["iou"] <= 1.0 for lv in m["levels"])
         assert all(lv["cd_samples"] + lv["cd_undefined"] == 2 for lv in m["levels"])
         assert m["ms_per_frame"]["median"] > 0
-        assert (m["macs_per_frame"] is None) == (name == "sgbm")
+        assert (m["macs_per_frame"] is None) == (name in ("sgbm", "prior"))
     assert results["methods"]["network_dense"]["parameters"] > 1e6
     md = (out / "results.md").read_text()
     assert "SGBM" in md and "dense decoder" in md and "sparse decoder" in md and "| 4 | 64^3 |" in md
+    assert "Constant prior" in md
 
 
 def test_eval_names_a_bad_sample_and_can_skip_it(dataset: Path, trained: Path, tmp_path: Path) -> None:
