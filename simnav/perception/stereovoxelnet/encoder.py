@@ -1,10 +1,11 @@
 """Encoder: cost volume (B, P, h, w) -> non-negative latent (B, 128). Three strided convs then three linears.
 
 Upstream has no normalisation and no skip connections (it calls it UNet). `norm="batch"` (a simnav option, off by
-default) adds BatchNorm after the three convs and the first two linears: trained from scratch without it, the
-linears learn the perspective mapping from (column, disparity plane) to voxels very slowly and most latent units
-die (ReLU), so the decoder sees nearly the same latent for every image. The first linear layer's input size
-follows from the configured feature size h x w instead of upstream's hard-wired 5376 (= 256 x 3 x 7 for 100 x 220).
+default) adds BatchNorm after the three convs and the first two linears, an experiment on why training stalls:
+from ground-truth plane volumes it learns the mapping from (column, disparity plane) to voxels faster
+(benchmarks/encoder_capacity.py), on images it has not helped so far (README, "Where training stalls"). The
+first linear layer's input size follows from the configured feature size h x w instead of upstream's hard-wired
+5376 (= 256 x 3 x 7 for 100 x 220).
 """
 
 from __future__ import annotations
