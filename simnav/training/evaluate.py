@@ -44,7 +44,6 @@ from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec
 
 log = logging.getLogger(__name__)
 
-METHODS = ("sgbm", "network_dense", "network_sparse", "prior")
 LABELS = {"sgbm": "SGBM pipeline (OpenCV StereoSGBM)", "network_dense": "StereoVoxelNet, dense decoder",
           "network_sparse": "StereoVoxelNet, sparse decoder", "prior": "Constant prior (no images; reference)"}
 #: Training samples (spread evenly over the train split) the constant prior is fitted on.

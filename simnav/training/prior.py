@@ -13,18 +13,12 @@ from collections.abc import Sequence
 import numpy as np
 
 from simnav.perception.base import active_voxels, check_level, truncate
+from simnav.perception.metrics import smoothed_iou
 from simnav.types import ComputeRecord, StereoFrame
 from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec
 
 #: Candidate occupancy frequencies; the best per level on the fitting samples is kept.
 FRACTIONS = (0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5)
-
-
-def smoothed_iou(pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
-    """Per-sample (|P and G| + 1) / (|P or G| + 1) of a bool grid (g, g, g) against bool grids (N, g, g, g)."""
-    inter = (pred[None] & gt).reshape(len(gt), -1).sum(1)
-    union = (pred[None] | gt).reshape(len(gt), -1).sum(1)
-    return (inter + 1.0) / (union + 1.0)
 
 
 class OccupancyPrior:
@@ -51,7 +45,7 @@ class OccupancyPrior:
         for level in range(NUM_LEVELS):
             gt = np.stack([np.asarray(p[level]) > 0.5 for p in pyramids])
             frequency = gt.mean(axis=0)
-            scores = [float(smoothed_iou(frequency >= t, gt).mean()) for t in FRACTIONS]
+            scores = [float(np.mean([smoothed_iou(frequency >= t, g) for g in gt])) for t in FRACTIONS]
             best = int(np.argmax(scores))
             grids.append((frequency >= FRACTIONS[best]).astype(np.float32))
             fractions.append(FRACTIONS[best])
