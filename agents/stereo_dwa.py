@@ -61,11 +61,11 @@ class StereoDwaAgent:
         mapping_ms = 0.0
         if self.level == 0:  # the early-exit policy skips this perception tick: plan on the current map
             record = ComputeRecord(level=0)
-            self.level = self.policy.next_level(None, 0, odometry.twist.v_mps)
+            self.level = self.policy.next_level(None, 0, odometry.twist.v_mps, pose)
             self.local_map.recenter(robot_xy)
         else:
             pyramid, record = self.perceiver.infer(frame, self.level)
-            self.level = self.policy.next_level(pyramid, record.level, odometry.twist.v_mps)
+            self.level = self.policy.next_level(pyramid, record.level, odometry.twist.v_mps, pose)
             t0 = time.perf_counter()
             observation = Observation.from_occupancy(pyramid, frame.world_T_cam, frame.camera, self.cfg.costmap)
             self.local_map.integrate(observation, robot_xy)

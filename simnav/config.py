@@ -211,7 +211,7 @@ class EarlyExitConfig:
     the whole ROI, and `region_z_max_m` None is the near half of the ROI depth, as in the paper's code.
     """
 
-    policy: str = spec("paper", choices=("paper", "always-full", "fixed", "hysteresis"))
+    policy: str = spec("paper", choices=("paper", "always-full", "fixed", "hysteresis", "motion"))
     min_level: int = spec(1, ge=1, le=4)
     max_level: int = spec(4, ge=1, le=4)
     start_level: int = spec(4, ge=1, le=4, doc="level of the first tick")
@@ -226,6 +226,11 @@ class EarlyExitConfig:
     min_lookahead_m: float = spec(1.5, gt=0.0, doc="hysteresis: region depth at standstill (m)")
     skip_ticks_when_clear: int = spec(0, ge=0, le=50, doc="hysteresis: perception ticks skipped (the map and "
                                       "planner run on) once the region has stayed clear at min_level; 0 never")
+    refresh_distance_m: float = spec(0.3, gt=0.0, doc="motion: distance driven since the last perceived tick "
+                                     "before the next one, while the region is clear (m)")
+    refresh_distance_near_m: float = spec(0.1, gt=0.0, doc="motion: the same while the region holds an obstacle (m)")
+    refresh_yaw_rad: float = spec(0.1, gt=0.0, doc="motion: turn since the last perceived tick that forces a new one")
+    max_skip_ticks: int = spec(10, ge=0, le=100, doc="motion: most perception ticks skipped in a row (0 never skips)")
 
     def __post_init__(self) -> None:
         if self.min_level > self.max_level:

@@ -2,15 +2,17 @@
 # worlds of barn-perception.yaml x 3 seeds, BARN protocol, measured latency:
 #   always-full  every level every tick (what the paper's own robot node did)
 #   paper        the paper's rule: one level finer when the near region holds an obstacle, one coarser when not
-#   hysteresis   a speed-dependent region, straight to 64^3 on an obstacle, coarser after 3 clear ticks, and
-#                2 perception ticks skipped once the region has stayed clear at the coarsest level
-# The hysteresis parameters apply to that policy only (the others ignore them).
+#   motion       the hysteresis levels, and a new perception tick only once the robot has driven 0.1 m (an
+#                obstacle in the region) / 0.3 m (clear) or turned 0.1 rad since the last one, at least every
+#                11th tick (simnav.perception.early_exit.MotionPolicy; defaults of EarlyExitConfig)
+# The `hysteresis` policy can be added to the grid; it skips ticks only once its region has stayed clear, and
+# skip_ticks_when_clear below applies to it alone (the other policies ignore it).
 #   simnav sweep configs/sweeps/early-exit-study.yaml --workers 2
 name: early-exit-study
 configs: [../trials/barn.yaml]
 set: [trial.progress=false, perception.backend=stereovoxelnet, early_exit.skip_ticks_when_clear=2]
 grid:
-  early_exit.policy: [always-full, paper, hysteresis]
+  early_exit.policy: [always-full, paper, motion]
 worlds: [barn:1, barn:14, barn:27, barn:40, barn:53, barn:65, barn:79, barn:92, barn:105, barn:118,
          barn:131, barn:143, barn:157, barn:170, barn:183, barn:196, barn:209, barn:221, barn:235, barn:248]
 seeds: [0, 1, 2]

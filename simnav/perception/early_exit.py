@@ -7,6 +7,7 @@ keeps its map and plans on). A policy is a small object with its parameters from
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -14,6 +15,7 @@ import numpy as np
 
 from simnav.config import EarlyExitConfig
 from simnav.errors import ConfigError
+from simnav.types import Pose2D
 from simnav.voxels import OccupancyPyramid, VoxelGridSpec
 
 
@@ -56,13 +58,15 @@ class EarlyExitPolicy(Protocol):
         """Forget history; return the level of the first tick."""
         ...
 
-    def next_level(self, pyramid: OccupancyPyramid | None, level: int, speed_mps: float = 0.0) -> int:
+    def next_level(self, pyramid: OccupancyPyramid | None, level: int, speed_mps: float = 0.0,
+                   pose: Pose2D | None = None) -> int:
         """The level for the next tick (0 = skip it).
 
         Args:
             pyramid: this tick's result, decoded to `level`; None (and level 0) on a skipped tick.
             level: the level this tick decoded.
             speed_mps: the robot's forward speed.
+            pose: the robot's pose at this tick (world frame); policies that gate on motion need it.
         """
         ...
 
@@ -79,7 +83,8 @@ class AlwaysFull:
         """The first tick decodes everything."""
         return self.level
 
-    def next_level(self, pyramid: OccupancyPyramid, level: int, speed_mps: float = 0.0) -> int:
+    def next_level(self, pyramid: OccupancyPyramid, level: int, speed_mps: float = 0.0,
+                   pose: Pose2D | None = None) -> int:
         """Always the finest level allowed."""
         return self.level
 
@@ -96,7 +101,8 @@ class Fixed:
         """The fixed level."""
         return self.level
 
-    def next_level(self, pyramid: OccupancyPyramid, level: int, speed_mps: float = 0.0) -> int:
+    def next_level(self, pyramid: OccupancyPyramid, level: int, speed_mps: float = 0.0,
+                   pose: Pose2D | None = None) -> int:
         """The fixed level."""
         return self.level
 
@@ -118,7 +124,8 @@ class PaperPolicy:
         """Start at the configured level."""
         return min(max(self.cfg.start_level, self.cfg.min_level), self.cfg.max_level)
 
-    def next_level(self, pyramid: OccupancyPyramid, level: int, speed_mps: float = 0.0) -> int:
+    def next_level(self, pyramid: OccupancyPyramid, level: int, speed_mps: float = 0.0,
+                   pose: Pose2D | None = None) -> int:
         """Coarser by one if nothing is occupied in p', finer by one otherwise."""
         clear = not occupied_in_region(pyramid, level, self.region, self.cfg.threshold)
         step = -1 if clear else 1
@@ -159,27 +166,93 @@ class HysteresisPolicy:
         depth = self.cfg.min_lookahead_m + max(speed_mps, 0.0) * self.cfg.lookahead_s
         return Region(self.cfg.region_x_half_width_m, self.cfg.region_y_min_m, self.cfg.region_y_max_m, depth)
 
-    def next_level(self, pyramid: OccupancyPyramid | None, level: int, speed_mps: float = 0.0) -> int:
+    def next_level(self, pyramid: OccupancyPyramid | None, level: int, speed_mps: float = 0.0,
+                   pose: Pose2D | None = None) -> int:
         """Finest level on an obstacle; one coarser after enough clear ticks; skip ticks when long clear."""
         if pyramid is None:  # this tick was skipped
             self._skips_left -= 1
             return 0 if self._skips_left > 0 else self.cfg.min_level
-        if occupied_in_region(pyramid, level, self.region(speed_mps), self.cfg.threshold):
-            self._clear_ticks = 0
-            return self.cfg.max_level
-        self._clear_ticks += 1
-        if self._clear_ticks < self.cfg.clear_ticks_to_coarsen:
-            return level
-        self._clear_ticks = 0
-        if level > self.cfg.min_level:
-            return level - 1
-        if self.cfg.skip_ticks_when_clear > 0:
+        near = occupied_in_region(pyramid, level, self.region(speed_mps), self.cfg.threshold)
+        level, long_clear = self._coarsen_or_hold(near, level)
+        if long_clear and self.cfg.skip_ticks_when_clear > 0:
             self._skips_left = self.cfg.skip_ticks_when_clear
             return 0
         return level
 
+    def _coarsen_or_hold(self, near: bool, level: int) -> tuple[int, bool]:
+        """The next level, and whether a full run of clear ticks at `min_level` has just ended."""
+        if near:
+            self._clear_ticks = 0
+            return self.cfg.max_level, False
+        self._clear_ticks += 1
+        if self._clear_ticks < self.cfg.clear_ticks_to_coarsen:
+            return level, False
+        self._clear_ticks = 0
+        if level > self.cfg.min_level:
+            return level - 1, False
+        return level, True
 
-POLICIES: dict[str, type] = {p.name: p for p in (PaperPolicy, AlwaysFull, Fixed, HysteresisPolicy)}
+
+class MotionPolicy(HysteresisPolicy):
+    """The hysteresis levels, and a new perception tick only once the camera has moved enough to see anew.
+
+    In a static world two images from the same viewpoint show the same scene, so decoding the second one buys
+    nothing: the costmap already holds it. This policy keeps the pose of the last perceived tick and skips the
+    ticks after it (the planner runs on the map meanwhile) until the robot has driven `refresh_distance_m` from
+    there (`refresh_distance_near_m` while the speed-dependent region of `HysteresisPolicy` holds an obstacle),
+    or turned `refresh_yaw_rad`, or `max_skip_ticks` ticks in a row were skipped: a floor on the perception
+    rate for anything that moves by itself. The check runs at each tick for the next one and adds the last
+    tick's motion, so the next view comes at the tick the robot is expected to reach the refresh distance.
+    A robot that creeps past an obstacle or waits in a recovery therefore perceives rarely, one that drives
+    or turns perceives at every tick it needs. Without a pose (`pose=None`) every tick is perceived.
+    """
+
+    name = "motion"
+
+    def __init__(self, cfg: EarlyExitConfig) -> None:
+        super().__init__(cfg)
+        self._anchor: Pose2D | None = None
+        self._previous: Pose2D | None = None
+        self._near = True
+        self._skipped = 0
+        self._level = cfg.max_level
+
+    def reset(self) -> int:
+        """No anchor pose: the first tick is perceived at the configured level."""
+        self._anchor = self._previous = None
+        self._near = True
+        self._skipped = 0
+        self._level = super().reset()
+        return self._level
+
+    def next_level(self, pyramid: OccupancyPyramid | None, level: int, speed_mps: float = 0.0,
+                   pose: Pose2D | None = None) -> int:
+        """The hysteresis level once the view has changed enough, else 0 (skip)."""
+        if pyramid is not None:
+            self._anchor, self._skipped = pose, 0
+            self._near = occupied_in_region(pyramid, level, self.region(speed_mps), self.cfg.threshold)
+            self._level, _ = self._coarsen_or_hold(self._near, level)
+        else:
+            self._skipped += 1
+        previous, self._previous = self._previous, pose
+        if pose is None or self._anchor is None or self._skipped >= self.cfg.max_skip_ticks:
+            return self._level
+        # Where the robot will be at the next tick: here plus the last tick's motion.
+        step_m, step_rad = _motion(previous, pose) if previous is not None else (0.0, 0.0)
+        moved_m, turned_rad = _motion(self._anchor, pose)
+        refresh_m = self.cfg.refresh_distance_near_m if self._near else self.cfg.refresh_distance_m
+        if moved_m + step_m >= refresh_m or turned_rad + step_rad >= self.cfg.refresh_yaw_rad:
+            return self._level
+        return 0
+
+
+def _motion(start: Pose2D, end: Pose2D) -> tuple[float, float]:
+    """Distance (m) and absolute heading change (rad) from `start` to `end`."""
+    return (math.hypot(end.x_m - start.x_m, end.y_m - start.y_m),
+            abs(math.remainder(end.yaw_rad - start.yaw_rad, math.tau)))
+
+
+POLICIES: dict[str, type] = {p.name: p for p in (PaperPolicy, AlwaysFull, Fixed, HysteresisPolicy, MotionPolicy)}
 
 
 def make_policy(cfg: EarlyExitConfig) -> EarlyExitPolicy:

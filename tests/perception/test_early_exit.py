@@ -2,6 +2,7 @@ import numpy as np
 
 from simnav.config import EarlyExitConfig
 from simnav.perception.early_exit import make_policy
+from simnav.types import Pose2D
 from simnav.voxels import OccupancyPyramid, VoxelGridSpec
 
 SPEC = VoxelGridSpec(n_voxels=64, voxel_size_m=0.1, x_min_m=-3.2, y_min_m=-6.3, z_min_m=0.0)
@@ -87,3 +88,34 @@ def test_policies_without_skipping_never_return_zero():
         for _ in range(20):
             level = policy.next_level(clear, level)
             assert 1 <= level <= 4
+
+
+def drive(policy, poses, pyramid):
+    """Feed one pose per tick; return the level chosen for each next tick."""
+    level, levels = policy.reset(), []
+    for pose in poses:
+        level = policy.next_level(None if level == 0 else pyramid, level, 0.0, pose)
+        levels.append(level)
+    return levels
+
+
+def test_motion_policy_waits_for_the_view_to_change_or_the_tick_limit():
+    cfg = EarlyExitConfig(policy="motion", refresh_distance_m=0.3, refresh_distance_near_m=0.1,
+                          refresh_yaw_rad=0.1, max_skip_ticks=4, clear_ticks_to_coarsen=100)
+    clear, near = pyramid_with_obstacle_at(None), pyramid_with_obstacle_at(1.0)
+    standing = [Pose2D(0.0, 0.0, 0.0)] * 11
+    # at a standstill: perceive, skip 4, perceive, ... (the floor on the rate)
+    assert drive(make_policy(cfg), standing, clear) == [0, 0, 0, 0, 4, 0, 0, 0, 0, 4, 0]
+    # driving 0.12 m per tick: a new view after 0.36 m when clear, after every tick next to an obstacle
+    driving = [Pose2D(0.12 * i, 0.0, 0.0) for i in range(7)]
+    assert drive(make_policy(cfg), driving, clear) == [0, 0, 4, 0, 0, 4, 0]
+    assert drive(make_policy(cfg), driving, near) == [0, 4, 4, 4, 4, 4, 4]
+    # turning on the spot 0.04 rad per tick: a new view once 0.1 rad is reached
+    turning = [Pose2D(0.0, 0.0, -0.04 * i) for i in range(7)]
+    assert drive(make_policy(cfg), turning, clear) == [0, 0, 4, 0, 0, 4, 0]
+
+
+def test_motion_policy_without_a_pose_perceives_every_tick():
+    policy = make_policy(EarlyExitConfig(policy="motion"))
+    level = policy.reset()
+    assert all(policy.next_level(pyramid_with_obstacle_at(None), level) > 0 for _ in range(5))
