@@ -646,6 +646,17 @@ def replace(cfg: T, **changes: Any) -> T:
     return _build(type(cfg), merged)
 
 
+def first_difference(a: Any, b: Any, prefix: str = "") -> str | None:
+    """The dotted key of the first value that differs between two nested mappings, with both values."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        for key in sorted(set(a) | set(b)):
+            diff = first_difference(a.get(key), b.get(key), f"{prefix}{key}.")
+            if diff:
+                return diff
+        return None
+    return None if a == b else f"{prefix.rstrip('.')} ({a!r} there, {b!r} now)"
+
+
 def save_config(cfg: Any, path: Path | str) -> None:
     """Write a resolved config as YAML atomically (temporary file, then rename)."""
     atomic_write_bytes(path, yaml.safe_dump(to_dict(cfg), sort_keys=False).encode())

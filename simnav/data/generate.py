@@ -34,7 +34,7 @@ import cv2
 import numpy as np
 import yaml
 
-from simnav.config import SimnavConfig, save_config, to_dict
+from simnav.config import SimnavConfig, first_difference, save_config, to_dict
 from simnav.data.layout import (
     CALIB,
     CONFIG,
@@ -144,17 +144,6 @@ def generation_settings(cfg: SimnavConfig) -> dict[str, Any]:
 def config_fingerprint(cfg: SimnavConfig) -> str:
     """sha256 of `generation_settings(cfg)`: equal for configs that make the same dataset."""
     return sha256_bytes(yaml.safe_dump(generation_settings(cfg), sort_keys=True).encode())
-
-
-def _first_difference(a: Any, b: Any, prefix: str = "") -> str | None:
-    """The dotted key of the first value that differs between two nested mappings."""
-    if isinstance(a, dict) and isinstance(b, dict):
-        for key in sorted(set(a) | set(b)):
-            diff = _first_difference(a.get(key), b.get(key), f"{prefix}{key}.")
-            if diff:
-                return diff
-        return None
-    return None if a == b else f"{prefix.rstrip('.')} ({a!r} there, {b!r} now)"
 
 
 def calibration(cfg: SimnavConfig) -> dict[str, Any]:
@@ -414,7 +403,7 @@ def _prepare_folder(root: Path, cfg: SimnavConfig) -> dict[str, Any]:
     if (root / DATASET_INFO).is_file():
         info = read_dataset_info(root)
         if info.get("config_sha256") != fingerprint:
-            diff = _first_difference(info.get("generation_settings", {}), generation_settings(cfg))
+            diff = first_difference(info.get("generation_settings", {}), generation_settings(cfg))
             raise DatasetError(f"{root} holds a dataset made with another config (first difference: {diff}); "
                                f"to resume it run `simnav gen-data --config {root / CONFIG} --out {root}`, "
                                "or choose another --out folder")

@@ -14,8 +14,10 @@ A sweep file (YAML)::
 
 Every combination is checked (config keys and values, worlds) before any trial runs. Each trial runs in a process
 of its own (its own pybullet client) and writes `<out>/<config id>/<world>/seed<N>/`; a trial whose metrics.json
-exists is done and is not run again, so an interrupted sweep resumes where it stopped. A trial that raises is
-recorded with its error and the sweep goes on.
+exists is done and is not run again, so an interrupted sweep resumes where it stopped; a finished trial whose saved
+config.yaml differs from what the sweep file gives now (an edited `set`, a changed preset) stops the sweep before
+anything runs, so one summary never mixes two configurations. A trial that raises is recorded with its error and
+the sweep goes on.
 
 Trials side by side share the cores: each gets `perception.threads` = cores // workers (1 per Ray task, which
 holds one CPU) unless the sweep's `set` or grid names that key. Oversubscribed torch threads of two processes on
@@ -40,7 +42,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from simnav.config import SimnavConfig, load_config, read_yaml_mapping
+from simnav.config import SimnavConfig, first_difference, load_config, read_yaml_mapping, to_dict
 from simnav.errors import ConfigError
 from simnav.io import atomic_write_bytes
 
@@ -192,6 +194,39 @@ def trial_done(folder: Path) -> bool:
         return False
 
 
+def check_finished_trials(spec: SweepSpec, jobs: Sequence[TrialJob]) -> None:
+    """Refuse to resume into trials that finished with another configuration than the sweep's now.
+
+    A finished trial is not run again, so a sweep file edited between two runs (another `set`, a changed
+    preset) would otherwise mix results of two configurations in one summary. `perception.threads` is left
+    out: it follows the worker count, which may differ between runs and does not change what a trial does
+    beyond its measured latency.
+
+    Raises:
+        ConfigError: naming the first such trial, the first differing key and what to do.
+    """
+    stale = []
+    for job in jobs:
+        folder = Path(job.out_dir)
+        if not trial_done(folder):
+            continue
+        try:
+            there = to_dict(load_config(SimnavConfig, [folder / "config.yaml"]))
+        except ConfigError as exc:
+            stale.append(f"{folder}: {exc}")
+            continue
+        now = to_dict(job.config())
+        for cfg in (there, now):
+            cfg["perception"].pop("threads", None)
+        diff = first_difference(there, now)
+        if diff:
+            stale.append(f"{folder}: {diff}")
+    if stale:
+        raise ConfigError(f"sweep {spec.name}: {len(stale)} finished trial(s) ran with another configuration "
+                          f"(first: {stale[0]}); write to another --out, or delete those trial folders to run "
+                          f"them again")
+
+
 def run_job(job: TrialJob) -> dict[str, Any]:
     """Run one trial in this process; failures become a row with outcome `failed` and the error."""
     from simnav.trials.runner import run_trial  # noqa: PLC0415 - imported in the worker process
@@ -252,6 +287,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, workers: int = 1, progress: 
     out_dir = Path(out_dir)
     jobs = sweep_jobs(spec, out_dir)
     validate_sweep(spec, jobs)
+    check_finished_trials(spec, jobs)
     # Run world by world, seed by seed, every grid point side by side: a sweep stopped early then holds
     # comparable configurations on the same worlds instead of the first configurations only.
     todo = sorted((j for j in jobs if not trial_done(Path(j.out_dir))),

@@ -162,3 +162,21 @@ class InlinePoolContext:
 
     def imap_unordered(self, fn, jobs):
         return (dict(fn(job), config_id=job.config_id, world=job.world, seed=job.seed) for job in jobs)
+
+
+def test_resuming_into_trials_made_with_another_configuration_is_refused(tmp_path):
+    from simnav.config import save_config
+
+    spec = load_sweep(TINY)
+    job = sweep_jobs(spec, tmp_path)[0]
+    folder = Path(job.out_dir)
+    folder.mkdir(parents=True)
+    # A finished trial of this sweep, run with 2 perception threads: a resume with another worker count is fine.
+    save_config(dataclasses.replace(job, threads=2).config(), folder / "config.yaml")
+    (folder / "metrics.json").write_text(json.dumps({"outcome": "timeout"}))
+    sweep_module.check_finished_trials(spec, sweep_jobs(spec, tmp_path))
+    # The sweep file was edited since: the finished trial does not match any more.
+    edited = dataclasses.replace(spec, overrides=(*spec.overrides, "trial.latency_fixed_s=0.1"))
+    with pytest.raises(ConfigError, match=r"1 finished trial.*trial\.latency_fixed_s \(0\.05 there, 0\.1 now\)"):
+        run_sweep(edited, tmp_path, progress=False)
+    assert not (tmp_path / "sweep.json").exists()  # refused before anything was written
