@@ -220,7 +220,7 @@ def build_parser() -> argparse.ArgumentParser:
     trial = sub.add_parser("trial", help="run one closed-loop navigation trial (the main job)")
     trial.add_argument("--world", default="office", help="world source (default: office)")
     trial.add_argument("--perception", default=None, help="oracle | sgbm | stereovoxelnet")
-    trial.add_argument("--early-exit", default=None, help="paper | always-full | fixed | hysteresis")
+    trial.add_argument("--early-exit", default=None, help="paper | always-full | fixed | hysteresis | motion")
     trial.add_argument("--out", default=None, help="output folder (default: results/trials/<world>_<backend>_seed<N>)")
     trial.add_argument("--video", action="store_true", help="also write trial.mp4")
     add_config_options(trial)
