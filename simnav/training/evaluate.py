@@ -121,8 +121,13 @@ class EvalReport:
     results: dict[str, Any]
 
 
-def _network(checkpoint: Path, camera: CameraModel, mode: str, root: Path, calib: dict[str, Any],
-             grid: VoxelGridSpec) -> tuple[StereoVoxelNetPerceiver, int]:
+def network_perceiver(checkpoint: Path, camera: CameraModel, mode: str, root: Path, calib: dict[str, Any],
+                      grid: VoxelGridSpec) -> tuple[StereoVoxelNetPerceiver, int]:
+    """The checkpoint's network with the `mode` ("dense" / "sparse") decoder, and its parameter count.
+
+    Raises:
+        CheckpointError / DatasetError: a checkpoint made for another camera, or one that does not fit the dataset.
+    """
     ckpt = load_checkpoint(checkpoint, expected_camera=camera)
     check_dataset_fits(root, calib, ckpt.config, f"of checkpoint {checkpoint}")
     params = sum(p.numel() for p in ckpt.model.parameters())
@@ -165,11 +170,11 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
         raise ConfigError(f"checkpoint {path} not found; train one with `simnav train` and export it, or pass "
                           "--checkpoint PATH")
     torch.set_num_threads(threads)
-    dense, params = _network(path, camera, "dense", root, calib, grid)
-    sparse, _ = _network(path, camera, "sparse", root, calib, grid)
+    dense, params = network_perceiver(path, camera, "dense", root, calib, grid)
+    sparse, _ = network_perceiver(path, camera, "sparse", root, calib, grid)
     perceivers: dict[str, Perceiver] = {"sgbm": SgbmPerceiver(grid, sgbm or SgbmConfig()),
                                         "network_dense": dense, "network_sparse": sparse}
-    prior = _fit_prior(root, grid, allow_incomplete, skip_bad)
+    prior = fit_prior(root, grid, allow_incomplete, skip_bad)
     if prior is not None:
         perceivers["prior"] = prior
     ids = [dataset.ids[i] for i in subset_indices(len(dataset), num or 0)]
@@ -234,7 +239,7 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
     return EvalReport(out, results)
 
 
-def _fit_prior(root: Path, grid: VoxelGridSpec, allow_incomplete: bool, skip_bad: bool) -> OccupancyPrior | None:
+def fit_prior(root: Path, grid: VoxelGridSpec, allow_incomplete: bool, skip_bad: bool) -> OccupancyPrior | None:
     """The constant prior of up to PRIOR_SAMPLES train samples; None when the dataset has no train split."""
     train = open_split(root, "train", "raise", allow_incomplete)
     if train is None:
