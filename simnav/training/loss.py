@@ -76,7 +76,7 @@ def octree_iou_loss(probabilities: Sequence[torch.Tensor], targets: Sequence[tor
 # ---------------------------------------------------------------------------------------------------------------
 
 
-def plane_targets(disparity_px: torch.Tensor, planes: Sequence[int], feature_hw: tuple[int, int]) -> torch.Tensor:
+def plane_targets(disparity_px: torch.Tensor, planes: Sequence[float], feature_hw: tuple[int, int]) -> torch.Tensor:
     """Soft plane labels of a cost volume from a full-resolution disparity map.
 
     Each feature pixel covers an s x s block of the disparity map (s = H / h, a whole number); its disparity is

@@ -23,6 +23,25 @@ def test_dvox_own_robot_variant_drops_smallest():
                                                                                      22, 37]
 
 
+def test_subpixel_planes_keep_a_plane_near_every_depth_slab_of_the_roi():
+    sim = load_model_config("sim")
+    sub = dataclasses.replace(sim, cost_volume="subpixel")
+    planes = plane_disparities(sub)
+    assert planes[0] == 0 and list(planes) == sorted(set(planes))
+    assert all(float(4 * d).is_integer() for d in planes)  # quarter columns
+    # Every slab depth of Algorithm 1 has a plane within half a quarter column of its disparity (2.82 / z).
+    c = sim.fx_px / 4 * sim.baseline_m
+    for z in [0.1 + 0.2 * i for i in range(32)]:
+        if c / z >= 0.125:
+            assert min(abs(c / z - d) for d in planes) <= 0.125 + 1e-9, z
+    # Whole columns give only planes 0..2 for the 1.3-6.4 m where most obstacles are; quarter columns many more.
+    def between(ps, near, far):
+        return sum(1 for d in ps if c / far <= d <= c / near)
+    assert between(plane_disparities(sim), 1.3, 6.4) == 2
+    assert between(planes, 1.3, 6.4) >= 7
+    assert len(planes) == len(set(planes)) == 15
+
+
 def test_ablation_plane_sets():
     cfg = load_model_config("paper-drivingstereo")
     for kind, n, step in (("full", 48, 1), ("even", 24, 2), ("eveneven", 12, 4)):

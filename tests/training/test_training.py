@@ -123,11 +123,12 @@ def test_plane_targets_split_block_medians_between_bracketing_planes() -> None:
         plane_targets(torch.zeros(1, 4, 6), (0, 1), (2, 4))
 
 
-def test_plane_loss_trains_the_cost_volume(dataset: Path) -> None:
+@pytest.mark.parametrize("cost_volume", ["voxel", "subpixel"])
+def test_plane_loss_trains_the_cost_volume(dataset: Path, cost_volume: str) -> None:
     data = SimStereoDataset(dataset, "train", load_depth=True)
     batch = torch.utils.data.default_collate([data[0], data[1]])
     torch.set_num_threads(2)
-    model = build_model(load_model_config("tiny"), seed=0).train()
+    model = build_model(load_model_config("tiny", [f"cost_volume={cost_volume}"]), seed=0).train()
     optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
     steps = [train_step(model, optimizer, batch, (0.30, 0.27, 0.23, 0.20), torch.device("cpu"), plane_weight=1.0)
              for _ in range(6)]

@@ -6,6 +6,10 @@ as a depth axis of length 64 and three depth-strided 3D convolutions (1->8, 8->1
 depth stride = depth kernel, bias-free, BN + ReLU) squeeze it to 8 channels, then a 1x1 conv + BN + ReLU gives one
 channel. Weights are shared by all planes. The first j columns of plane j stay 0.
 
+A fractional shift j = k + f (the `subpixel` planes) pairs left column x with the right features linearly
+interpolated at x - j, (1 - f) * right[x - k] + f * right[x - k - 1]; its first ceil(j) columns stay 0. Whole
+shifts give exactly upstream's numbers.
+
 Two implementations compute the same numbers:
 - `per_plane` (the reference, as upstream): one Conv3d call per plane on the (W - j)-wide overlap. PyTorch runs
   these batch-1, 3x3 Conv3d calls on its slow im2col path.
@@ -18,6 +22,8 @@ Two implementations compute the same numbers:
 """
 
 from __future__ import annotations
+
+import math
 
 import torch
 import torch.nn.functional as F
@@ -33,18 +39,18 @@ class InterlaceCostVolume(nn.Module):
     """(B, 32, h, w) left and right features -> (B, P, h, w) cost volume, one channel per disparity plane.
 
     Args:
-        planes: shift of each plane in feature columns (0 first), e.g. (0, 4, 5, ..., 30).
+        planes: shift of each plane in feature columns (0 first), e.g. (0, 4, 5, ..., 30); may be fractional.
         feature_channels: channels of each input feature map (2 x this must be 64).
 
     Attributes:
         impl: "batched" (fast, default) or "per_plane" (the reference; thop counts its Conv3d per call).
     """
 
-    def __init__(self, planes: tuple[int, ...], feature_channels: int = 32) -> None:
+    def __init__(self, planes: tuple[float, ...], feature_channels: int = 32) -> None:
         super().__init__()
         if 2 * feature_channels != _INTERLACED:
             raise ValueError(f"the interlace convs expect 2 x {feature_channels} = {_INTERLACED} channels")
-        self.planes = tuple(int(j) for j in planes)
+        self.planes = tuple(int(j) if float(j).is_integer() else float(j) for j in planes)
         self.impl = "batched"
         self.conv3d1 = nn.Conv3d(1, 8, (8, 3, 3), (8, 1, 1), (0, 1, 1), bias=False)
         self.bn1 = nn.BatchNorm3d(8)
@@ -75,14 +81,15 @@ class InterlaceCostVolume(nn.Module):
         b, c, h, w = left.shape
         volume = left.new_zeros(b, len(self.planes), h, w)
         for i, j in enumerate(self.planes):
-            lslice = left[..., j:] if j else left
-            rslice = right[..., : w - j] if j else right
-            x = torch.stack((lslice, rslice), dim=2).reshape(b, 2 * c, h, w - j).unsqueeze(1)
+            start = math.ceil(j)
+            lslice = left[..., start:]
+            rslice = shifted_right(right, j)
+            x = torch.stack((lslice, rslice), dim=2).reshape(b, 2 * c, h, w - start).unsqueeze(1)
             x = F.relu(self.bn1(self.conv3d1(x)))
             x = F.relu(self.bn2(self.conv3d2(x)))
             x = F.relu(self.bn3(self.conv3d3(x))).squeeze(2)
             x = F.relu(self.bn11(self.volume11(x)))
-            volume[:, i, :, j:] = x[:, 0]
+            volume[:, i, :, start:] = x[:, 0]
         return volume
 
     # -- fast path -----------------------------------------------------------------------------------------
@@ -90,17 +97,18 @@ class InterlaceCostVolume(nn.Module):
         b, c, h, w = left.shape
         p = len(self.planes)
         cols = torch.arange(w, device=left.device)
-        shifts = torch.tensor(self.planes, device=left.device)
+        starts = torch.tensor([math.ceil(j) for j in self.planes], device=left.device)
         # (P, 1, 1, w, 1): 1 where plane p has a left/right overlap.
-        valid = (cols[None, :] >= shifts[:, None]).to(left.dtype).view(p, 1, 1, w, 1)
+        valid = (cols[None, :] >= starts[:, None]).to(left.dtype).view(p, 1, 1, w, 1)
         # Work in NHWC (channels_last) throughout: oneDNN's fast kernels, and the depth folds below need no copy.
         lnhwc = left.permute(0, 2, 3, 1)
         rnhwc = right.permute(0, 2, 3, 1)
         # Interleaved pairs, (P, B, h, w, C, 2): left x and right x - j at column x >= j, zeros before.
         x = left.new_zeros(p, b, h, w, c, 2)
         for i, j in enumerate(self.planes):
-            x[i, :, :, j:, :, 0] = lnhwc[:, :, j:]
-            x[i, :, :, j:, :, 1] = rnhwc[:, :, : w - j]
+            start = math.ceil(j)
+            x[i, :, :, start:, :, 0] = lnhwc[:, :, start:]
+            x[i, :, :, start:, :, 1] = shifted_right(rnhwc, j, dim=2)
         x = x.view(p * b, h, w, 2 * c)  # L0, R0, L1, R1, ...: the 64-deep axis
         # conv3d1 (depth kernel 8 = stride): 8 depth windows of 8 channels = a grouped conv with shared weights.
         x = self._layer(x, self.conv3d1.weight[:, 0], 8, self.bn1, valid, p, sink)  # (P*B, h, w, 8 x 8)
@@ -147,6 +155,26 @@ class InterlaceCostVolume(nn.Module):
         # relu(y) * valid in place (valid is 0/1); autograd needs out-of-place ops when it records.
         y = y.relu_().mul_(valid) if not torch.is_grad_enabled() else F.relu(y) * valid
         return y.reshape(n, h, w, windows * out_ch)
+
+
+def shifted_right(right: torch.Tensor, shift: float, dim: int = -1) -> torch.Tensor:
+    """The right features seen from left columns x = ceil(shift) .. w - 1, at column x - shift.
+
+    Args:
+        right: features with the image columns (w of them) along `dim`.
+        shift: disparity in feature columns, >= 0; a fractional one interpolates linearly between columns.
+        dim: the column axis.
+
+    Returns:
+        `right` narrowed to w - ceil(shift) columns along `dim`: entry x - ceil(shift) holds right(x - shift).
+    """
+    w = right.shape[dim]
+    k = math.floor(shift)
+    f = shift - k
+    if f == 0:
+        return right.narrow(dim, 0, w - k)
+    # x - shift lies between columns x - k - 1 and x - k, for x = k + 1 .. w - 1.
+    return (1.0 - f) * right.narrow(dim, 1, w - k - 1) + f * right.narrow(dim, 0, w - k - 1)
 
 
 def _fold(weight: torch.Tensor) -> torch.Tensor:

@@ -54,8 +54,9 @@ class StereoVoxelNetConfig:
     alpha: int = spec(4, ge=1, le=64, doc="depth step of the voxel cost volume, in voxels (Algorithm 1)")
     max_disparity_px: float = spec(192.0, gt=0.0, doc="full-resolution disparities above this are not sampled (px)")
     drop_smallest: bool = spec(False, doc="drop the smallest voxel disparity (the paper's own-robot variant)")
-    cost_volume: str = spec("voxel", choices=("voxel", "full", "even", "eveneven"),
-                            doc="disparity planes: voxel = D_vox + 0; full = 0..47; even = 0,2..46; eveneven = 0,4..44")
+    cost_volume: str = spec("voxel", choices=("voxel", "subpixel", "full", "even", "eveneven"),
+                            doc="disparity planes: voxel = D_vox + 0; subpixel = D_vox in quarter columns + 0; "
+                                "full = 0..47; even = 0,2..46; eveneven = 0,4..44")
     decoder: str = spec("dense", choices=("straight", "dense", "sparse"),
                         doc="straight = 64^3 only; dense = all levels unmasked; sparse = masked by the previous level")
     threshold: float = spec(0.5, gt=0.0, lt=1.0, doc="occupancy probability at which a voxel counts as occupied")
