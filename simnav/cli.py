@@ -131,9 +131,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     spec = load_sweep(Path(args.sweep))
     out = Path(args.out) if args.out else Path("results") / "sweeps" / spec.name
     result = run_sweep(spec, out, workers=args.workers, progress=not args.no_progress, executor=args.executor,
-                       address=args.address)
+                       address=args.address, summary_only=args.summary_only)
     print((out / "summary.md").read_text())
-    print(f"{result.ran} trials run, {result.skipped} already done; outputs in {out}")
+    if args.summary_only:
+        print(f"{len(result.rows)} of {len(spec.variants()) * len(spec.worlds) * len(spec.seeds)} trials "
+              f"finished; nothing run; outputs in {out}")
+    else:
+        print(f"{result.ran} trials run, {result.skipped} already done; outputs in {out}")
     return 0
 
 
@@ -231,6 +235,8 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--workers", type=int, default=1, help="trials run at once, each in its own process")
     sweep.add_argument("--out", default=None, help="output folder (default: results/sweeps/<name>)")
     sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sweep.add_argument("--summary-only", action="store_true",
+                       help="run nothing: summarise the trials finished so far (also of a sweep still running)")
     sweep.add_argument("--executor", choices=("local", "ray"), default="local",
                        help="local process pool (default) or one Ray task per trial (the ray extra)")
     sweep.add_argument("--address", default=None,

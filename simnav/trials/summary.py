@@ -19,7 +19,8 @@ from simnav.io import atomic_write_bytes  # noqa: E402
 from simnav.trials.plots import save_figure  # noqa: E402
 
 COLUMNS = ("config_id", "world", "seed", "outcome", "success", "collisions", "time_to_goal_s", "spl", "barn_score",
-           "path_length_m", "min_clearance_m", "perception_ms_mean", "macs_per_sim_s", "real_time_factor", "message")
+           "path_length_m", "min_clearance_m", "perception_ms_mean", "perceived_tick_fraction", "macs_per_sim_s",
+           "real_time_factor", "message")
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -44,6 +45,11 @@ def mean_interval(values: Sequence[float], z: float = 1.96) -> tuple[float, floa
     # A count or a rate cannot be negative; do not let the normal approximation say otherwise.
     low = max(mean - half, 0.0) if arr.min() >= 0 else mean - half
     return (mean, low, mean + half)
+
+
+def _float(value: Any) -> float:
+    """A CSV or JSON cell as a float; NaN when empty or missing (rows read back from summary.csv are strings)."""
+    return math.nan if value in (None, "") else float(value)
 
 
 def _fmt(mean: float, lo: float, hi: float, digits: int = 2) -> str:
@@ -73,6 +79,7 @@ def per_config(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             "spl": mean_interval([float(r["spl"]) for r in ran]),
             "time_to_goal_s": mean_interval([r["time_to_goal_s"] for r in ran if r["success"]]),
             "perception_ms": mean_interval([r["perception_ms_mean"] for r in ran]),
+            "perceived_ticks": mean_interval([_float(r.get("perceived_tick_fraction")) for r in ran]),
             "gmacs_per_sim_s": mean_interval([float(r["macs_per_sim_s"]) / 1e9 for r in ran]),
         })
     return out
@@ -81,10 +88,12 @@ def per_config(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
 def summary_markdown(rows: Sequence[dict[str, Any]], name: str) -> str:
     """The per-configuration table (means with 95% intervals over worlds and seeds)."""
     lines = [f"# Sweep {name}", "",
-             "Per configuration, over its worlds and seeds; [95% interval] (Wilson for rates, normal for means).", "",
+             "Per configuration, over its worlds and seeds; [95% interval] (Wilson for rates, normal for means). "
+             "Perception ms: mean per control tick, a tick the early-exit policy skipped counting 0; perceived "
+             "ticks: the share of ticks that ran perception.", "",
              "| config | trials | success | collisions / trial | collision rate | timeout+stuck rate | BARN score "
-             "| SPL | time to goal (s) | perception ms | GMAC / sim s |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| SPL | time to goal (s) | perception ms | perceived ticks | GMAC / sim s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in per_config(rows):
         lo, hi = c["success_ci"]
         failed = f" ({c['failed']} failed)" if c["failed"] else ""
@@ -92,7 +101,8 @@ def summary_markdown(rows: Sequence[dict[str, Any]], name: str) -> str:
                      f"| {_fmt(*c['collisions'])} | {c['collision_rate']:.2f} | {c['timeout_rate']:.2f} "
                      f"| {_fmt(*c['barn_score'], digits=3)} | {_fmt(*c['spl'])} "
                      f"| {_fmt(*c['time_to_goal_s'], digits=1)} "
-                     f"| {_fmt(*c['perception_ms'], digits=1)} | {_fmt(*c['gmacs_per_sim_s'])} |")
+                     f"| {_fmt(*c['perception_ms'], digits=1)} | {_fmt(*c['perceived_ticks'])} "
+                     f"| {_fmt(*c['gmacs_per_sim_s'])} |")
     failures = [r for r in rows if r["outcome"] == "failed"]
     if failures:
         lines += ["", "Failed trials:", ""] + [f"- {r['config_id']} / {r['world']} / seed {r['seed']}: {r['message']}"

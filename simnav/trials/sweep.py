@@ -250,8 +250,18 @@ def row_from_metrics(job: TrialJob, metrics: dict[str, Any]) -> dict[str, Any]:
             "time_to_goal_s": metrics.get("time_to_goal_s"), "spl": metrics["spl"],
             "barn_score": metrics.get("barn_score"), "path_length_m": metrics["path_length_m"],
             "min_clearance_m": metrics.get("min_clearance_m"), "perception_ms_mean": perception.get("mean"),
+            "perceived_tick_fraction": perceived_tick_fraction(metrics),
             "macs_per_sim_s": metrics["macs_per_sim_s"], "real_time_factor": metrics.get("real_time_factor"),
             "message": metrics.get("message", "")}
+
+
+def perceived_tick_fraction(metrics: dict[str, Any]) -> float | None:
+    """Share of the trial's control ticks that ran perception (level 0 = a tick the early-exit policy skipped)."""
+    ticks = metrics.get("ticks")
+    histogram = metrics.get("level_histogram")
+    if not ticks or histogram is None:
+        return None
+    return 1.0 - int(histogram.get("0", 0)) / int(ticks)
 
 
 @dataclass
@@ -265,7 +275,7 @@ class SweepResult:
 
 
 def run_sweep(spec: SweepSpec, out_dir: Path | str, workers: int = 1, progress: bool = True,
-              executor: str = "local", address: str | None = None) -> SweepResult:
+              executor: str = "local", address: str | None = None, summary_only: bool = False) -> SweepResult:
     """Run every trial not done yet, `workers` at a time, each in a fresh process; then summarise.
 
     Args:
@@ -275,6 +285,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, workers: int = 1, progress: 
         progress: show a progress bar over trials.
         executor: "local" (a process pool on this machine) or "ray" (one Ray task per trial).
         address: with "ray", the cluster to join ("auto" or host:port); None starts Ray on this machine.
+        summary_only: run nothing; summarise the trials finished so far (e.g. of a sweep still running).
 
     Raises:
         ConfigError / WorldError: a bad grid point or world, before anything runs.
@@ -290,8 +301,8 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, workers: int = 1, progress: 
     check_finished_trials(spec, jobs)
     # Run world by world, seed by seed, every grid point side by side: a sweep stopped early then holds
     # comparable configurations on the same worlds instead of the first configurations only.
-    todo = sorted((j for j in jobs if not trial_done(Path(j.out_dir))),
-                  key=lambda j: (spec.worlds.index(j.world), spec.seeds.index(j.seed)))
+    todo = [] if summary_only else sorted((j for j in jobs if not trial_done(Path(j.out_dir))),
+                                          key=lambda j: (spec.worlds.index(j.world), spec.seeds.index(j.seed)))
     if executor == "ray" or workers > 1:
         threads = 1 if executor == "ray" else max(1, available_cores() // workers)
         todo = [dataclasses.replace(j, threads=threads) for j in todo]
@@ -306,7 +317,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, workers: int = 1, progress: 
         "grid": {k: list(v) for k, v in spec.grid.items()}, "worlds": spec.worlds, "seeds": spec.seeds,
     }, indent=2).encode())
     fresh: dict[tuple[str, str, int], dict[str, Any]] = {}
-    with tqdm(total=len(todo), unit="trial", disable=not progress, desc=f"sweep {spec.name}") as bar:
+    with tqdm(total=len(todo), unit="trial", disable=not progress or not todo, desc=f"sweep {spec.name}") as bar:
         if ray_executor is not None:
             with ray_executor:
                 for row in ray_executor.imap_unordered(run_job, todo):

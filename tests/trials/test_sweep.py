@@ -70,12 +70,18 @@ def test_a_killed_sweep_resumes_and_runs_each_trial_once(tmp_path):
                    for j in jobs if trial_done(Path(j.out_dir))}
     assert 1 <= len(done_before) < 4
 
+    # --summary-only summarises what finished and runs nothing.
+    assert cli.run(["sweep", str(TINY), "--out", str(out), "--summary-only"]) == 0
+    assert len(summary_rows(out)) == len(done_before)
+    assert sum(trial_done(Path(j.out_dir)) for j in jobs) == len(done_before)
+
     result = run_sweep(load_sweep(TINY), out, workers=1, progress=False)
     assert result.ran == 4 - len(done_before) and result.skipped == len(done_before)
     for folder, mtime in done_before.items():  # finished trials were not run again
         assert Path(folder, "metrics.json").stat().st_mtime_ns == mtime
     rows = summary_rows(out)
     assert sorted((r["config_id"], r["seed"]) for r in rows) == sorted((j.config_id, str(j.seed)) for j in jobs)
+    assert all(float(r["perceived_tick_fraction"]) == 1.0 for r in rows)  # neither tiny policy skips a tick
     assert all(trial_done(Path(j.out_dir)) for j in jobs)
     assert run_sweep(load_sweep(TINY), out, workers=1, progress=False).ran == 0
 
