@@ -114,23 +114,47 @@ def plot_compute_vs_safety(rows: Sequence[dict[str, Any]], path: Path) -> None:
     """Success and collisions against perception compute, one point per configuration, Pareto front marked."""
     configs = per_config(rows)
     x = np.array([c["gmacs_per_sim_s"][0] for c in configs])
+    x_err = _error_bars(x, [c["gmacs_per_sim_s"][1:] for c in configs])
     success = np.array([c["success"] for c in configs])
     collisions = np.array([c["collisions"][0] for c in configs])
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=110)
-    for ax, y, label, better_high in ((axes[0], success, "success rate", True),
-                                      (axes[1], collisions, "collisions per trial", False)):
-        ax.scatter(x, y, color="tab:blue")
-        for xi, yi, c in zip(x, y, configs, strict=True):
-            ax.annotate(c["config_id"], (xi, yi), fontsize=7, xytext=(3, 3), textcoords="offset points")
+    for ax, y, bounds, label, better_high in (
+            (axes[0], success, [c["success_ci"] for c in configs], "success rate", True),
+            (axes[1], collisions, [c["collisions"][1:] for c in configs], "collisions per trial", False)):
+        ax.errorbar(x, y, xerr=x_err, yerr=_error_bars(y, bounds), fmt="o", color="tab:blue", ecolor="0.6",
+                    elinewidth=1, capsize=2, label="mean, 95% interval")
+        for (xi, yi, c), rank in zip(zip(x, y, configs, strict=True), _label_ranks(x, y), strict=True):
+            # Points close together get their labels stacked instead of printed over each other.
+            ax.annotate(c["config_id"], (xi, yi), fontsize=7, xytext=(4, 4 + 9 * rank), textcoords="offset points")
         front = pareto_front(x, y if better_high else -y)
         order = front[np.argsort(x[front])]
-        ax.plot(x[order], y[order], "-o", color="tab:red", lw=1, ms=4, label="Pareto front")
+        ax.plot(x[order], y[order], "-o", color="tab:red", lw=1, ms=4, label="Pareto front", zorder=3)
         ax.set_xlabel("perception GMAC per simulated second")
         ax.set_ylabel(label)
+        if better_high:
+            ax.set_ylim(-0.05, 1.05)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
     save_figure(fig, path)
+
+
+def _error_bars(values: np.ndarray, bounds: Sequence[Sequence[float]]) -> np.ndarray:
+    """(2, N) distances from each value down to and up to its interval (0 where the interval is undefined)."""
+    lo = np.array([b[0] for b in bounds], dtype=float)
+    hi = np.array([b[1] for b in bounds], dtype=float)
+    return np.nan_to_num(np.vstack([values - lo, hi - values]).clip(min=0.0))
+
+
+def _label_ranks(x: np.ndarray, y: np.ndarray) -> list[int]:
+    """For each point, how many earlier points lie within 8% of the axis ranges of it (its label's row)."""
+    span_x = float(np.nanmax(x) - np.nanmin(x)) or 1.0 if len(x) else 1.0
+    span_y = float(np.nanmax(y) - np.nanmin(y)) or 1.0 if len(y) else 1.0
+    ranks = []
+    for i in range(len(x)):
+        near = [j for j in range(i) if abs(x[j] - x[i]) < 0.08 * span_x and abs(y[j] - y[i]) < 0.08 * span_y]
+        ranks.append(len(near))
+    return ranks
 
 
 def pareto_front(cost: np.ndarray, benefit: np.ndarray) -> np.ndarray:
