@@ -1,0 +1,13 @@
+# The `motion` policy at a tighter setting than its defaults, with ground-truth perception on the worlds of
+# early-exit-oracle.yaml (compare with its rows): a new view after 0.05 m next to an obstacle (default 0.1 m) or
+# 0.05 rad of turn (default 0.1 rad), and at least every 6th tick (default every 11th).
+#   simnav sweep configs/sweeps/early-exit-oracle-tight.yaml --workers 2
+name: early-exit-oracle-tight
+configs: [../trials/barn.yaml]
+set: [trial.progress=false, perception.backend=oracle, early_exit.refresh_distance_near_m=0.05,
+      early_exit.refresh_yaw_rad=0.05, early_exit.max_skip_ticks=5]
+grid:
+  early_exit.policy: [motion]
+worlds: [barn:1, barn:14, barn:27, barn:40, barn:53, barn:65, barn:79, barn:92, barn:105, barn:118,
+         barn:131, barn:143, barn:157, barn:170, barn:183, barn:196, barn:209, barn:221, barn:235, barn:248]
+seeds: [0]
