@@ -228,9 +228,10 @@ class EarlyExitConfig:
                                       "planner run on) once the region has stayed clear at min_level; 0 never")
     refresh_distance_m: float = spec(0.3, gt=0.0, doc="motion: distance driven since the last perceived tick "
                                      "before the next one, while the region is clear (m)")
-    refresh_distance_near_m: float = spec(0.1, gt=0.0, doc="motion: the same while the region holds an obstacle (m)")
-    refresh_yaw_rad: float = spec(0.1, gt=0.0, doc="motion: turn since the last perceived tick that forces a new one")
-    max_skip_ticks: int = spec(10, ge=0, le=100, doc="motion: most perception ticks skipped in a row (0 never skips)")
+    refresh_distance_near_m: float = spec(0.05, gt=0.0, doc="motion: the same while the region holds an obstacle (m)")
+    refresh_yaw_rad: float = spec(0.05, gt=0.0, doc="motion: turn since the last perceived tick that forces a new "
+                                  "one (rad)")
+    max_skip_ticks: int = spec(5, ge=0, le=100, doc="motion: most perception ticks skipped in a row (0 never skips)")
 
     def __post_init__(self) -> None:
         if self.min_level > self.max_level:

@@ -1,6 +1,7 @@
-# The `motion` policy at a tighter setting than its defaults, with ground-truth perception on the worlds of
-# early-exit-oracle.yaml (compare with its rows): a new view after 0.05 m next to an obstacle (default 0.1 m) or
-# 0.05 rad of turn (default 0.1 rad), and at least every 6th tick (default every 11th).
+# The `motion` policy at a tighter setting than in the early-exit study, with ground-truth perception on the
+# worlds of early-exit-oracle.yaml (compare with its rows): a new view after 0.05 m next to an obstacle (study:
+# 0.1 m) or 0.05 rad of turn (study: 0.1 rad), and at least every 6th tick (study: every 11th). These are the
+# policy's defaults (EarlyExitConfig); they are spelled out so this sweep keeps its meaning if those change.
 #   simnav sweep configs/sweeps/early-exit-oracle-tight.yaml --workers 2
 name: early-exit-oracle-tight
 configs: [../trials/barn.yaml]

@@ -4,13 +4,15 @@
 #   paper        the paper's rule: one level finer when the near region holds an obstacle, one coarser when not
 #   motion       the hysteresis levels, and a new perception tick only once the robot has driven 0.1 m (an
 #                obstacle in the region) / 0.3 m (clear) or turned 0.1 rad since the last one, at least every
-#                11th tick (simnav.perception.early_exit.MotionPolicy; defaults of EarlyExitConfig)
+#                11th tick (simnav.perception.early_exit.MotionPolicy; looser than its defaults, which came after
+#                this study from early-exit-oracle*.yaml)
 # The `hysteresis` policy can be added to the grid; it skips ticks only once its region has stayed clear, and
-# skip_ticks_when_clear below applies to it alone (the other policies ignore it).
+# skip_ticks_when_clear below applies to it alone, the refresh_* and max_skip_ticks settings to `motion` alone.
 #   simnav sweep configs/sweeps/early-exit-study.yaml --workers 2
 name: early-exit-study
 configs: [../trials/barn.yaml]
-set: [trial.progress=false, perception.backend=stereovoxelnet, early_exit.skip_ticks_when_clear=2]
+set: [trial.progress=false, perception.backend=stereovoxelnet, early_exit.skip_ticks_when_clear=2,
+      early_exit.refresh_distance_near_m=0.1, early_exit.refresh_yaw_rad=0.1, early_exit.max_skip_ticks=10]
 grid:
   early_exit.policy: [always-full, paper, motion]
 worlds: [barn:1, barn:14, barn:27, barn:40, barn:53, barn:65, barn:79, barn:92, barn:105, barn:118,

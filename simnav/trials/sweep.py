@@ -200,7 +200,8 @@ def check_finished_trials(spec: SweepSpec, jobs: Sequence[TrialJob]) -> None:
     A finished trial is not run again, so a sweep file edited between two runs (another `set`, a changed
     preset) would otherwise mix results of two configurations in one summary. `perception.threads` is left
     out: it follows the worker count, which may differ between runs and does not change what a trial does
-    beyond its measured latency.
+    beyond its measured latency. Settings the saved config.yaml does not have are left out too: they were
+    added to simnav after the trial ran, so it ran without them.
 
     Raises:
         ConfigError: naming the first such trial, the first differing key and what to do.
@@ -211,13 +212,14 @@ def check_finished_trials(spec: SweepSpec, jobs: Sequence[TrialJob]) -> None:
         if not trial_done(folder):
             continue
         try:
-            there = to_dict(load_config(SimnavConfig, [folder / "config.yaml"]))
+            load_config(SimnavConfig, [folder / "config.yaml"])  # still a valid config (no removed keys)
+            there = read_yaml_mapping(folder / "config.yaml")
         except ConfigError as exc:
             stale.append(f"{folder}: {exc}")
             continue
-        now = to_dict(job.config())
+        now = _keys_of(to_dict(job.config()), there)
         for cfg in (there, now):
-            cfg["perception"].pop("threads", None)
+            cfg.get("perception", {}).pop("threads", None)
         diff = first_difference(there, now)
         if diff:
             stale.append(f"{folder}: {diff}")
@@ -225,6 +227,12 @@ def check_finished_trials(spec: SweepSpec, jobs: Sequence[TrialJob]) -> None:
         raise ConfigError(f"sweep {spec.name}: {len(stale)} finished trial(s) ran with another configuration "
                           f"(first: {stale[0]}); write to another --out, or delete those trial folders to run "
                           f"them again")
+
+
+def _keys_of(values: dict[str, Any], like: dict[str, Any]) -> dict[str, Any]:
+    """`values` cut to the (nested) keys that `like` has."""
+    return {k: _keys_of(v, like[k]) if isinstance(v, dict) and isinstance(like[k], dict) else v
+            for k, v in values.items() if k in like}
 
 
 def run_job(job: TrialJob) -> dict[str, Any]:

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 
 from simnav import cli
 from simnav.errors import ConfigError
@@ -180,6 +181,11 @@ def test_resuming_into_trials_made_with_another_configuration_is_refused(tmp_pat
     # A finished trial of this sweep, run with 2 perception threads: a resume with another worker count is fine.
     save_config(dataclasses.replace(job, threads=2).config(), folder / "config.yaml")
     (folder / "metrics.json").write_text(json.dumps({"outcome": "timeout"}))
+    sweep_module.check_finished_trials(spec, sweep_jobs(spec, tmp_path))
+    # A setting simnav gained after the trial ran (absent from its config.yaml) is not a difference either.
+    saved = yaml.safe_load((folder / "config.yaml").read_text())
+    del saved["early_exit"]["max_skip_ticks"]
+    (folder / "config.yaml").write_text(yaml.safe_dump(saved))
     sweep_module.check_finished_trials(spec, sweep_jobs(spec, tmp_path))
     # The sweep file was edited since: the finished trial does not match any more.
     edited = dataclasses.replace(spec, overrides=(*spec.overrides, "trial.latency_fixed_s=0.1"))
