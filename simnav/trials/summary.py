@@ -48,7 +48,7 @@ def mean_interval(values: Sequence[float], z: float = 1.96) -> tuple[float, floa
 
 
 def _float(value: Any) -> float:
-    """A CSV or JSON cell as a float; NaN when empty or missing (rows read back from summary.csv are strings)."""
+    """A row's value as a float; NaN when it is missing (None) or empty."""
     return math.nan if value in (None, "") else float(value)
 
 
@@ -148,13 +148,18 @@ def _error_bars(values: np.ndarray, bounds: Sequence[Sequence[float]]) -> np.nda
 
 def _label_ranks(x: np.ndarray, y: np.ndarray) -> list[int]:
     """For each point, how many earlier points lie within 8% of the axis ranges of it (its label's row)."""
-    span_x = float(np.nanmax(x) - np.nanmin(x)) or 1.0 if len(x) else 1.0
-    span_y = float(np.nanmax(y) - np.nanmin(y)) or 1.0 if len(y) else 1.0
+    span_x, span_y = _span(x), _span(y)
     ranks = []
     for i in range(len(x)):
         near = [j for j in range(i) if abs(x[j] - x[i]) < 0.08 * span_x and abs(y[j] - y[i]) < 0.08 * span_y]
         ranks.append(len(near))
     return ranks
+
+
+def _span(values: np.ndarray) -> float:
+    """The spread (largest minus smallest) of the finite values; 1 when there is none."""
+    finite = values[np.isfinite(values)]
+    return float(finite.max() - finite.min()) if finite.size and finite.max() > finite.min() else 1.0
 
 
 def pareto_front(cost: np.ndarray, benefit: np.ndarray) -> np.ndarray:
