@@ -8,7 +8,7 @@ Why `subpixel`: Algorithm 1 rounds each depth slab's disparity to a whole featur
 most slabs round to the same few columns. The `sim` preset (94 px x 0.12 m at 224 px wide: 2.82 / z columns)
 keeps planes 1 and 2 for everything from 1.3 m to the ROI's far end at 6.4 m (beyond 5.6 m even those round to
 0), and five planes (3 to 28 columns) for the first metre. Quarter-column steps keep one plane per depth slab down
-to a quarter column of difference: 15 planes for `sim`, nine of them between 1.1 and 5.6 m.
+to a quarter column of difference: 15 planes for `sim`, nine of them between 1.1 and 5.7 m.
 """
 
 from __future__ import annotations
