@@ -24,6 +24,7 @@ from common import machine, markdown_table
 from tqdm import tqdm
 
 from simnav.config import SgbmConfig
+from simnav.errors import SimnavError
 from simnav.perception.network_backend import shipped_checkpoint
 from simnav.perception.sgbm import SgbmPerceiver
 from simnav.perception.stereovoxelnet.model_config import FEATURE_STRIDE
@@ -38,6 +39,14 @@ def band_masks(centres_z_m: np.ndarray, edges_m: list[float]) -> list[np.ndarray
 
 
 def main(argv: list[str] | None = None) -> int:
+    try:
+        return run(argv)
+    except SimnavError as exc:  # a bad dataset or checkpoint: one line, as the CLI does
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+def run(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", required=True, help="a simnav dataset folder")
     parser.add_argument("--split", default="test")

@@ -126,7 +126,7 @@ def cmd_gen_data(args: argparse.Namespace) -> int:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run a sweep of trials and print its summary table."""
-    from simnav.trials.sweep import load_sweep, run_sweep
+    from simnav.trials.sweep import load_sweep, run_sweep, sweep_jobs
 
     spec = load_sweep(Path(args.sweep))
     out = Path(args.out) if args.out else Path("results") / "sweeps" / spec.name
@@ -134,8 +134,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                        address=args.address, summary_only=args.summary_only)
     print((out / "summary.md").read_text())
     if args.summary_only:
-        print(f"{len(result.rows)} of {len(spec.variants()) * len(spec.worlds) * len(spec.seeds)} trials "
-              f"finished; nothing run; outputs in {out}")
+        print(f"{len(result.rows)} of {len(sweep_jobs(spec, out))} trials finished; nothing run; outputs in {out}")
     else:
         print(f"{result.ran} trials run, {result.skipped} already done; outputs in {out}")
     return 0
