@@ -178,7 +178,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         overrides.append(f"seed={args.seed}")
     cfg = load_training_config(args.config, overrides, base)
     result = train(args.data, args.model, args.out, cfg, resume=args.resume,
-                   command=shlex.join(["simnav", *sys.argv[1:]]))
+                   command=shlex.join(["simnav", *sys.argv[1:]]), init=args.init)
     val = result.last_val
     print(f"{result.out_dir}: {result.step} steps, {result.epoch} epochs done ({result.steps_this_call} now at "
           f"{result.samples_per_s:.2f} samples/s)"
@@ -275,6 +275,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--out", default=None, help="run folder: logs, curves.png, checkpoints/")
     tr.add_argument("--epochs", type=int, default=None, help="epochs in total (default: the config's)")
     tr.add_argument("--resume", default=None, metavar="CKPT", help="continue a run from its checkpoints/last.pt")
+    tr.add_argument("--init", default=None, metavar="CKPT",
+                    help="start a new run from these weights (weights-only or training checkpoint of the preset); "
+                         "--set freeze_front_end=true then trains the encoder and decoder alone")
     tr.add_argument("--export", default=None, metavar="PATH",
                     help="afterwards write the weights-only checkpoint (best, else last) to PATH")
     tr.add_argument("--export-from", default=None, metavar="CKPT",

@@ -55,6 +55,9 @@ class TrainingConfig:
                             doc="sparse decoder gating while training: ground_truth (the paper) or union (ground "
                                 "truth or the model's own prediction >= threshold, so falsely occupied voxels' "
                                 "children are trained to be empty too)")
+    freeze_front_end: bool = spec(False, doc="keep the feature extractor, channel reduction and cost volume of the "
+                                             "initial weights (--init) and train the encoder and decoder alone, on "
+                                             "cost volumes computed once per sample (about 25x cheaper steps)")
     threshold: float = spec(0.5, gt=0.0, lt=1.0, doc="occupancy probability counted as occupied in validation")
     val_split: str = spec("val", choices=("train", "val", "test"), doc="split used for validation")
     val_decoder: str = spec("sparse", choices=("sparse", "dense"),
@@ -82,6 +85,9 @@ class TrainingConfig:
             raise ValueError(f"level_weights must be >= 0 with a positive sum, got {list(self.level_weights)}")
         if list(self.lr_milestones) != sorted(self.lr_milestones) or any(m <= 0 for m in self.lr_milestones):
             raise ValueError(f"lr_milestones must be increasing positive steps, got {list(self.lr_milestones)}")
+        if self.freeze_front_end and self.plane_loss_weight > 0:
+            raise ValueError("plane_loss_weight trains the front end, which freeze_front_end keeps fixed; set "
+                             "plane_loss_weight=0 or freeze_front_end=false")
 
 
 def training_config_path(name_or_path: str | Path) -> Path:

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from simnav.config import replace
+from simnav.config import replace, to_dict
 from simnav.errors import ConfigError
 from simnav.io import atomic_write_bytes
 from simnav.perception.stereovoxelnet import CheckpointError, StereoVoxelNetConfig, build_model, save_checkpoint
@@ -169,3 +169,42 @@ def export_weights(training_checkpoint: Path | str, path: Path | str,
     }
     out = save_checkpoint(path, model, config, camera, metadata)
     return ExportReport(out, out.stat().st_size, metadata["step"], metadata["epoch"])
+
+
+
+# Model config fields that only choose how the weights run; a resumed or initial checkpoint may differ in them.
+RUNTIME_FIELDS = ("decoder", "threshold", "channels_last")
+
+
+def check_same_model(stored: StereoVoxelNetConfig, preset: StereoVoxelNetConfig, path: Path | str,
+                     use: str = "resume with") -> None:
+    """Refuse weights made for another model config than the run's preset (runtime fields aside).
+
+    Raises:
+        CheckpointError: one line naming the differing fields.
+    """
+    a, b = to_dict(stored), to_dict(preset)
+    diff = [f"{k} {a[k]!r} vs {b[k]!r}" for k in a if k not in RUNTIME_FIELDS and a[k] != b[k]]
+    if diff:
+        raise CheckpointError(f"checkpoint {path} was trained with another model config ({'; '.join(diff)} "
+                              f"[checkpoint vs preset]); {use} the preset it was made with")
+
+
+def load_initial_weights(path: Path | str, model_config: StereoVoxelNetConfig) -> dict[str, torch.Tensor]:
+    """The weights a new run starts from (`simnav train --init`): a weights-only checkpoint or a training one.
+
+    Only the weights are taken; the new run has its own optimizer, schedule and step count.
+
+    Raises:
+        CheckpointError: unreadable, neither kind of checkpoint, or made for another model config (one line).
+    """
+    from simnav.perception.stereovoxelnet.checkpoint import load_checkpoint
+
+    path = Path(path)
+    payload = read_payload(path, "initial weights")
+    if isinstance(payload, dict) and payload.get("format") == FORMAT:
+        check_same_model(stored_model_config(payload, path), model_config, path, "start from it with")
+        return dict(payload["state_dict"])
+    loaded = load_checkpoint(path, expected_config=model_config)
+    check_same_model(loaded.config, model_config, path, "start from it with")
+    return loaded.model.state_dict()

@@ -41,6 +41,7 @@ from simnav.io import atomic_write_bytes
 from simnav.perception.metrics import evaluate_pyramid
 from simnav.perception.stereovoxelnet import (
     CheckpointError,
+    NetworkOutput,
     StereoVoxelNet,
     StereoVoxelNetConfig,
     build_model,
@@ -61,12 +62,15 @@ from simnav.training.loss import LossOutput, octree_iou_loss, plane_loss, plane_
 from simnav.training.plots import plot_training_curves
 from simnav.training.state import (
     camera_dict,
+    check_same_model,
+    load_initial_weights,
     load_training_state,
     rng_state,
     save_training_state,
     set_rng_state,
     stored_model_config,
 )
+from simnav.training.volume_cache import CACHE_DIR, CachedVolumeDataset, build_volume_cache, front_end_parameters
 from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec
 
 log = logging.getLogger(__name__)
@@ -79,8 +83,6 @@ TRAIN_COLUMNS = ("step", "epoch", "batch", "loss", *(f"loss_l{lv}" for lv in LEV
 VAL_COLUMNS = ("step", "epoch", "kind", "samples", "loss", *(f"iou_l{lv}" for lv in LEVELS),
                *(f"cd_l{lv}" for lv in LEVELS), *(f"cd_undefined_l{lv}" for lv in LEVELS),
                "pred_empty_l4", "gt_empty_l4", "seconds")
-# Model config fields that only choose how the weights run; a resumed checkpoint may differ in them.
-_RUNTIME_FIELDS = ("decoder", "threshold", "channels_last")
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -97,8 +99,9 @@ def train_step(model: StereoVoxelNet, optimizer: torch.optim.Optimizer, batch: d
         model: the network in train mode; a sparse decoder is gated by the batch's ground truth of levels
             1..3 (teacher forcing), a dense one decodes everything.
         optimizer: its optimizer.
-        batch: collated dataset items: "left", "right" (B, 3, H, W) normalised; "voxel_grid" list of 4
-            (B, g, g, g) 0/1 grids, coarse to fine.
+        batch: collated dataset items: "left", "right" (B, 3, H, W) normalised, or "volume" (B, P, h, w) cached
+            cost volumes (simnav.training.volume_cache); "voxel_grid" list of 4 (B, g, g, g) 0/1 grids, coarse
+            to fine.
         weights: loss weight per level.
         device: where the model lives.
         grad_clip_norm: clip the global gradient norm to this (0 = no clipping).
@@ -108,11 +111,9 @@ def train_step(model: StereoVoxelNet, optimizer: torch.optim.Optimizer, batch: d
     Returns:
         The loss of this batch (before the update); `total` includes the plane loss, `plane` holds it alone.
     """
-    left = batch["left"].to(device, non_blocking=True)
-    right = batch["right"].to(device, non_blocking=True)
     grids = [g.to(device, non_blocking=True) for g in batch["voxel_grid"]]
     masks = [g > 0.5 for g in grids[:NUM_LEVELS - 1]] if model.decoder_mode == "sparse" else None
-    out = model(left, right, NUM_LEVELS, masks, keep_cost_volume=plane_weight > 0)
+    out = forward_batch(model, batch, device, masks, keep_cost_volume=plane_weight > 0)
     loss = octree_iou_loss(out.probabilities, grids, weights)
     if plane_weight > 0:
         if "disparity" not in batch:
@@ -127,6 +128,17 @@ def train_step(model: StereoVoxelNet, optimizer: torch.optim.Optimizer, batch: d
         torch.nn.utils.clip_grad_norm_(model.parameters(), grad_clip_norm)
     optimizer.step()
     return loss
+
+
+def forward_batch(model: StereoVoxelNet, batch: dict[str, Any], device: torch.device,
+                  masks: Sequence[torch.Tensor] | None = None, keep_cost_volume: bool = False) -> NetworkOutput:
+    """The network on a batch of images, or the encoder and decoder on a batch of cached cost volumes."""
+    if "volume" in batch:
+        if keep_cost_volume:
+            raise ValueError("a batch of cached cost volumes cannot train the plane loss (its front end is frozen)")
+        return model.forward_from_volume(batch["volume"].to(device, non_blocking=True), NUM_LEVELS, masks)
+    return model(batch["left"].to(device, non_blocking=True), batch["right"].to(device, non_blocking=True),
+                 NUM_LEVELS, masks, keep_cost_volume=keep_cost_volume)
 
 
 @dataclass
@@ -200,7 +212,7 @@ def validate(model: StereoVoxelNet, dataset: torch.utils.data.Dataset, indices: 
             for batch in loader:
                 if should_stop():
                     return None
-                out = model(batch["left"].to(device), batch["right"].to(device), NUM_LEVELS)
+                out = forward_batch(model, batch, device)
                 grids = [g.to(device) for g in batch["voxel_grid"]]
                 loss_sum += float(octree_iou_loss(out.probabilities, grids, cfg.level_weights).total)
                 batches += 1
@@ -344,14 +356,6 @@ def lr_factor(cfg: TrainingConfig, total_steps: int) -> Callable[[int], float]:
     return factor
 
 
-def _check_resume_model(stored: StereoVoxelNetConfig, preset: StereoVoxelNetConfig, path: Path) -> None:
-    a, b = to_dict(stored), to_dict(preset)
-    diff = [f"{k} {a[k]!r} vs {b[k]!r}" for k in a if k not in _RUNTIME_FIELDS and a[k] != b[k]]
-    if diff:
-        raise CheckpointError(f"checkpoint {path} was trained with another model config ({'; '.join(diff)} "
-                              "[checkpoint vs preset]); resume with the preset it was made with")
-
-
 # ---------------------------------------------------------------------------------------------------------------
 # The training run
 # ---------------------------------------------------------------------------------------------------------------
@@ -359,7 +363,7 @@ def _check_resume_model(stored: StereoVoxelNetConfig, preset: StereoVoxelNetConf
 
 def train(data_dir: Path | str, model_preset: str, out_dir: Path | str, cfg: TrainingConfig | None = None,
           resume: Path | str | None = None, command: str = "",
-          model_overrides: Sequence[str] = ()) -> TrainResult:
+          model_overrides: Sequence[str] = (), init: Path | str | None = None) -> TrainResult:
     """Train (or resume training) StereoVoxelNet on a simnav dataset.
 
     Args:
@@ -370,6 +374,8 @@ def train(data_dir: Path | str, model_preset: str, out_dir: Path | str, cfg: Tra
         resume: a training checkpoint (checkpoints/last.pt or best.pt) to continue from.
         command: the command line, stored in checkpoints and run.json.
         model_overrides: `key=value` overrides of the model preset.
+        init: weights to start a new run from (a weights-only or a training checkpoint); needed by
+            `freeze_front_end`, whose front end they provide. Not with `resume`.
 
     Returns:
         TrainResult.
@@ -389,10 +395,18 @@ def train(data_dir: Path | str, model_preset: str, out_dir: Path | str, cfg: Tra
     if resume is not None:
         payload = load_training_state(resume)
         stored = stored_model_config(payload, resume)
-        _check_resume_model(stored, model_cfg, Path(resume))
+        check_same_model(stored, model_cfg, resume)
         if cfg is None:
             cfg = config_from_dict(payload["training_config"])
     cfg = cfg or TrainingConfig()
+    initial: dict[str, torch.Tensor] | None = None
+    if init is not None:
+        if resume is not None:
+            raise ConfigError("--init starts a new run from weights and --resume continues a run; give one of them")
+        initial = load_initial_weights(init, model_cfg)
+    elif cfg.freeze_front_end and resume is None:
+        raise ConfigError("freeze_front_end keeps the front end of the initial weights; give them with --init CKPT "
+                          "(a checkpoint of this model preset)")
     if resume is None and (out / "checkpoints" / "last.pt").is_file():
         raise ConfigError(f"{out} already holds a training run; continue it with --resume "
                           f"{out / 'checkpoints' / 'last.pt'} or choose another --out folder")
@@ -417,23 +431,33 @@ def train(data_dir: Path | str, model_preset: str, out_dir: Path | str, cfg: Tra
     torch.use_deterministic_algorithms(cfg.deterministic, warn_only=True)
     try:
         return _train_loop(cfg, model_cfg, model_preset, root, out, device, payload, resume, command, train_set,
-                           val_set, fingerprint)
+                           val_set, fingerprint, initial, init)
     finally:
         torch.use_deterministic_algorithms(deterministic_before)
 
 
 def _train_loop(cfg: TrainingConfig, model_cfg: StereoVoxelNetConfig, model_preset: str, root: Path, out: Path,
                 device: torch.device, payload: dict[str, Any] | None, resume: Path | str | None, command: str,
-                train_set: SimStereoDataset, val_set: SimStereoDataset | None,
-                fingerprint: dict[str, Any]) -> TrainResult:
+                train_set: SimStereoDataset | CachedVolumeDataset,
+                val_set: SimStereoDataset | CachedVolumeDataset | None, fingerprint: dict[str, Any],
+                initial: dict[str, torch.Tensor] | None, init: Path | str | None) -> TrainResult:
     """The body of `train` once every input has been checked."""
     camera = calib_camera(train_set.calib)
     model = build_model(model_cfg, seed=cfg.seed)
+    if initial is not None:
+        try:
+            model.load_state_dict(initial)
+        except RuntimeError as exc:
+            raise CheckpointError(f"initial weights {init} do not fit the network: "
+                                  f"{str(exc).splitlines()[0]}") from None
     model.set_decoder_mode(cfg.decoder)
     model.decoder.union_with_predictions = cfg.train_masks == "union"
     model.to(device).train()
-    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr, betas=(cfg.beta1, cfg.beta2),
-                                 weight_decay=cfg.weight_decay)
+    if cfg.freeze_front_end:
+        for p in front_end_parameters(model):
+            p.requires_grad_(False)
+    optimizer = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr,
+                                 betas=(cfg.beta1, cfg.beta2), weight_decay=cfg.weight_decay)
     batches_per_epoch = len(train_set) // cfg.batch_size
     planned = cfg.epochs * batches_per_epoch
     total_steps = min(planned, cfg.max_steps) if cfg.max_steps else planned
@@ -464,6 +488,14 @@ def _train_loop(cfg: TrainingConfig, model_cfg: StereoVoxelNetConfig, model_pres
         if batch_in_epoch >= batches_per_epoch:
             epoch, batch_in_epoch = epoch + 1, 0
 
+    if cfg.freeze_front_end:
+        # After the resumed weights are in: the cache is keyed by the front end's weights.
+        cache_dir = out / CACHE_DIR
+        train_set = build_volume_cache(model, train_set, train_set.ids, cache_dir, "train", device,
+                                       cfg.val_batch_size, cfg.num_workers, cfg.progress)
+        if val_set is not None:
+            val_set = build_volume_cache(model, val_set, val_set.ids, cache_dir, "val", device, cfg.val_batch_size,
+                                         cfg.num_workers, cfg.progress)
     ckpt_dir = out / "checkpoints"
     ckpt_dir.mkdir(parents=True, exist_ok=True)
     save_config(cfg, out / "training.yaml")
@@ -471,7 +503,8 @@ def _train_loop(cfg: TrainingConfig, model_cfg: StereoVoxelNetConfig, model_pres
     run_info = {"command": command, "preset": model_preset, "dataset": fingerprint, "device": str(device),
                 "threads": torch.get_num_threads(), "train_samples": len(train_set),
                 "val_samples": len(val_set) if val_set is not None else 0, "batches_per_epoch": batches_per_epoch,
-                "resumed_from": str(resume) if resume else None, "resumed_at_step": step if resume else None}
+                "resumed_from": str(resume) if resume else None, "resumed_at_step": step if resume else None,
+                "initial_weights": str(Path(init).resolve()) if init else None}
     atomic_write_bytes(out / "run.json", (json.dumps(run_info, indent=2) + "\n").encode())
     keep = step if payload is not None else None
     train_log = _CsvLog(out / TRAIN_LOG, TRAIN_COLUMNS, keep)

@@ -207,3 +207,19 @@ def test_union_gating_also_decodes_below_falsely_predicted_voxels():
     assert (union[1][0][children] > 0).all()  # union gating does, so training can push them to empty
     for a, b in zip(union, union_dense, strict=True):
         assert (a - b).abs().max().item() < 1e-5
+
+
+def test_front_end_then_forward_from_volume_equals_forward():
+    # Training with a frozen front end decodes cached cost volumes; they must give what the whole network gives.
+    model = build_model(tiny_config(decoder="sparse"), seed=0).eval()
+    randomise_batchnorm(model)
+    left, right = images(2)
+    with torch.inference_mode():
+        whole = model(left, right)
+        split = model.forward_from_volume(model.front_end(left, right))
+    for a, b in zip(whole.probabilities, split.probabilities, strict=True):
+        assert torch.equal(a, b)
+    assert split.macs.keys() == {"encoder", "decoder_l1", "decoder_l2", "decoder_l3", "decoder_l4"}
+    assert all(split.macs[k] == whole.macs[k] for k in split.macs)
+    with pytest.raises(ValueError, match="cost volume of shape"):
+        model.forward_from_volume(torch.zeros(1, 3, 8, 8))

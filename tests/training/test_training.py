@@ -14,7 +14,7 @@ from simnav.config import SimnavConfig, load_config
 from simnav.data import DatasetError, generate_dataset
 from simnav.data.dataset import SimStereoDataset
 from simnav.errors import ConfigError
-from simnav.perception.stereovoxelnet import build_model, load_checkpoint, load_model_config
+from simnav.perception.stereovoxelnet import CheckpointError, build_model, load_checkpoint, load_model_config
 from simnav.resources import configs_dir
 from simnav.training import (
     TrainingConfig,
@@ -28,6 +28,7 @@ from simnav.training import (
     train_step,
 )
 from simnav.training.evaluate import evaluate
+from simnav.training.volume_cache import CachedVolumeDataset
 
 TINY_DATA = configs_dir() / "data" / "tiny.yaml"
 # The tiny data config at the tiny model's input (the encoder needs 128 rows) and the network's 64^3 ROI.
@@ -139,6 +140,51 @@ def test_plane_loss_trains_the_cost_volume(dataset: Path, cost_volume: str) -> N
     with pytest.raises(ValueError, match="disparity"):
         train_step(model, optimizer, {k: v for k, v in batch.items() if k != "disparity"},
                    (0.30, 0.27, 0.23, 0.20), torch.device("cpu"), plane_weight=1.0)
+
+
+def test_frozen_front_end_trains_on_cached_volumes_and_resumes_exactly(dataset: Path, trained: Path,
+                                                                        tmp_path: Path) -> None:
+    init = trained / "checkpoints" / "last.pt"
+    start = load_training_state(init)["state_dict"]
+    frozen = fast_config(max_steps=2, freeze_front_end=True)
+    straight = tmp_path / "straight"
+    train(dataset, "tiny", straight, frozen, init=init)
+    end = load_training_state(straight / "checkpoints" / "last.pt")["state_dict"]
+    front = [k for k in start if k.split(".")[0] in ("features", "reduction", "cost_volume")]
+    assert front and all(torch.equal(start[k], end[k]) for k in front)
+    assert not torch.equal(start["encoder.linear1.weight"], end["encoder.linear1.weight"])
+    # The cache holds what the front end computes from the images.
+    data = SimStereoDataset(dataset, "train", input_size=(160, 128))
+    cached = CachedVolumeDataset(straight / "volume_cache", "train",
+                                 json.loads((straight / "volume_cache" / "train.json").read_text()))
+    assert cached.ids == data.ids
+    model = build_model(load_model_config("tiny"), seed=0)
+    model.load_state_dict(start)
+    with torch.inference_mode():
+        volume = model.eval().front_end(data[1]["left"][None], data[1]["right"][None])[0]
+    assert torch.allclose(cached[1]["volume"], volume, atol=2e-3 * float(volume.abs().max()))
+    assert all(torch.equal(a, b) for a, b in zip(cached[1]["voxel_grid"], data[1]["voxel_grid"], strict=True))
+    # One step, a stop, one more: the same weights as two straight, on the cache made the first time.
+    resumed = tmp_path / "resumed"
+    train(dataset, "tiny", resumed, dataclasses.replace(frozen, max_steps=1), init=init)
+    cache_file = resumed / "volume_cache" / "train-volumes.npy"
+    made = cache_file.stat().st_mtime_ns
+    train(dataset, "tiny", resumed, frozen, resume=resumed / "checkpoints" / "last.pt")
+    assert cache_file.stat().st_mtime_ns == made
+    again = load_training_state(resumed / "checkpoints" / "last.pt")["state_dict"]
+    assert all(torch.equal(end[k], again[k]) for k in end)
+
+
+def test_frozen_front_end_needs_initial_weights_of_the_preset(dataset: Path, trained: Path, tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="--init"):
+        train(dataset, "tiny", tmp_path / "a", fast_config(max_steps=1, freeze_front_end=True))
+    with pytest.raises(CheckpointError, match="another model config") as info:
+        train(dataset, "tiny", tmp_path / "b", fast_config(max_steps=1), init=trained / "checkpoints" / "last.pt",
+              model_overrides=["encoder_norm=batch"])
+    assert "encoder_norm 'none' vs 'batch'" in str(info.value)
+    with pytest.raises(ValueError, match="plane_loss_weight"):
+        fast_config(freeze_front_end=True, plane_loss_weight=0.3)
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
 
 
 def test_run_outputs_and_export(trained: Path, tmp_path: Path) -> None:

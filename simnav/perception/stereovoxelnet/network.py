@@ -144,38 +144,87 @@ class StereoVoxelNet(nn.Module):
         Returns:
             NetworkOutput with the probabilities of levels 1..max_level and the compute record.
         """
-        cfg = self.config
         if self.inference_optimized and self.training:
             raise RuntimeError("this network was folded by optimize_for_inference() and cannot train")
+        self._check_images(left, right)
+        sink = MacSink()
+        stage_ms: dict[str, float] = {}
+        with self._mac_hooks.attached(sink):
+            volume = self._cost_volume_of(left, right, sink, stage_ms)
+            probs, active = self._decode(volume, max_level, masks, sink, stage_ms)
+        return NetworkOutput(probs, dict(sink.macs), stage_ms, active, len(probs),
+                             volume if keep_cost_volume else None)
+
+    def front_end(self, left: torch.Tensor, right: torch.Tensor) -> torch.Tensor:
+        """The cost volume alone: features, channel reduction and the interlaced cost volume.
+
+        Args:
+            left: (B, 3, H, W) normalised left image (H, W = the config's input size).
+            right: (B, 3, H, W) normalised right image.
+
+        Returns:
+            (B, P, H/4, W/4) matching scores per disparity plane (`plane_disparities` order).
+        """
+        self._check_images(left, right)
+        return self._cost_volume_of(left, right, MacSink(), {})
+
+    def forward_from_volume(self, volume: torch.Tensor, max_level: int = 4,
+                            masks: Sequence[torch.Tensor] | None = None) -> NetworkOutput:
+        """Encoder and decoder on a cost volume made by `front_end` (training with a frozen front end).
+
+        Args:
+            volume: (B, P, H/4, W/4) cost volume.
+            max_level: decode levels 1..max_level only.
+            masks: as in `forward`.
+
+        Returns:
+            NetworkOutput of the encoder and decoder stages (no "features" or "cost_volume" entries).
+        """
+        expected = (len(self.planes), self.config.feature_height, self.config.feature_width)
+        if tuple(volume.shape[1:]) != expected:
+            raise ValueError(f"expected a cost volume of shape (B, {expected[0]}, {expected[1]}, {expected[2]}), "
+                             f"got {tuple(volume.shape)}")
+        if self.inference_optimized and self.training:
+            raise RuntimeError("this network was folded by optimize_for_inference() and cannot train")
+        sink = MacSink()
+        stage_ms: dict[str, float] = {}
+        with self._mac_hooks.attached(sink):
+            probs, active = self._decode(volume, max_level, masks, sink, stage_ms)
+        return NetworkOutput(probs, dict(sink.macs), stage_ms, active, len(probs))
+
+    def _check_images(self, left: torch.Tensor, right: torch.Tensor) -> None:
+        cfg = self.config
         expected = (3, cfg.input_height_px, cfg.input_width_px)
         if tuple(left.shape[1:]) != expected or left.shape != right.shape:
             raise ValueError(f"expected left and right images of shape (B, {expected[0]}, {expected[1]}, "
                              f"{expected[2]}), got {tuple(left.shape)} and {tuple(right.shape)}")
-        sink = MacSink()
-        stage_ms: dict[str, float] = {}
+
+    def _cost_volume_of(self, left: torch.Tensor, right: torch.Tensor, sink: MacSink,
+                        stage_ms: dict[str, float]) -> torch.Tensor:
         batch = left.shape[0]
-        with self._mac_hooks.attached(sink):
-            with sink.in_stage("features"):
-                t0 = time.perf_counter()
-                # Both images in one batch: one pass through the shared weights is faster than two.
-                images = torch.cat((left, right), dim=0)
-                if cfg.channels_last:
-                    images = images.contiguous(memory_format=torch.channels_last)
-                feats = self.reduction(self.features(images))
-                stage_ms["features"] = (time.perf_counter() - t0) * 1e3
-            with sink.in_stage("cost_volume"):
-                t0 = time.perf_counter()
-                volume = self.cost_volume(feats[:batch], feats[batch:], sink)
-                stage_ms["cost_volume"] = (time.perf_counter() - t0) * 1e3
-            with sink.in_stage("encoder"):
-                t0 = time.perf_counter()
-                if cfg.channels_last:
-                    volume = volume.contiguous(memory_format=torch.channels_last)
-                latent = self.encoder(volume)
-                stage_ms["encoder"] = (time.perf_counter() - t0) * 1e3
-            probs, active = self.decoder(latent, max_level, masks, sink, stage_ms)
-        return NetworkOutput(probs, dict(sink.macs), stage_ms, active, len(probs),
-                             volume if keep_cost_volume else None)
+        with sink.in_stage("features"):
+            t0 = time.perf_counter()
+            # Both images in one batch: one pass through the shared weights is faster than two.
+            images = torch.cat((left, right), dim=0)
+            if self.config.channels_last:
+                images = images.contiguous(memory_format=torch.channels_last)
+            feats = self.reduction(self.features(images))
+            stage_ms["features"] = (time.perf_counter() - t0) * 1e3
+        with sink.in_stage("cost_volume"):
+            t0 = time.perf_counter()
+            volume = self.cost_volume(feats[:batch], feats[batch:], sink)
+            stage_ms["cost_volume"] = (time.perf_counter() - t0) * 1e3
+        return volume
+
+    def _decode(self, volume: torch.Tensor, max_level: int, masks: Sequence[torch.Tensor] | None, sink: MacSink,
+                stage_ms: dict[str, float]) -> tuple[tuple[torch.Tensor, ...], tuple[int, ...]]:
+        with sink.in_stage("encoder"):
+            t0 = time.perf_counter()
+            if self.config.channels_last:
+                volume = volume.contiguous(memory_format=torch.channels_last)
+            latent = self.encoder(volume)
+            stage_ms["encoder"] = (time.perf_counter() - t0) * 1e3
+        return self.decoder(latent, max_level, masks, sink, stage_ms)
 
     @torch.inference_mode()
     def infer(self, left: torch.Tensor, right: torch.Tensor, max_level: int = 4) -> NetworkOutput:
