@@ -4,9 +4,13 @@ Measures what `simnav train` does per step (forward with ground-truth masks for 
 soft-IoU loss, backward, Adam), on real samples of a dataset (`--data`, its first train samples) or, without one,
 on random images with a box-scene ground truth. Data loading is not included (the trainer overlaps it with a
 worker process). Per configuration the median step time over `--steps` steps after one warm-up step is reported.
+With a frozen front end (`--front-ends frozen`, `simnav train --set freeze_front_end=true`) the step trains the
+encoder and decoder alone on the batch's cost volumes, computed once beforehand as the run's volume cache holds
+them (reading the cache is not timed either).
 
     python benchmarks/train.py [--model sim] [--data /work/data/sim] [--batch-sizes 1 2 4] [--steps 4]
-                               [--threads 2] [--decoders sparse dense] [--no-deterministic] [--tiny]
+                               [--front-ends trained frozen] [--threads 2] [--decoders sparse dense]
+                               [--no-deterministic] [--tiny]
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from network import box_scene_masks
 
 from simnav.perception.stereovoxelnet import build_model, load_model_config
 from simnav.training import TrainingConfig, load_training_config, train_step
+from simnav.training.volume_cache import front_end_parameters
 
 log = logging.getLogger("benchmarks.train")
 
@@ -44,14 +49,25 @@ def dataset_batch(root: str, batch_size: int, input_size: tuple[int, int]) -> di
     return torch.utils.data.default_collate([data[i] for i in range(batch_size)])
 
 
-def measure(preset: str, batch: dict[str, object], decoder: str, steps: int, training: TrainingConfig) -> list[float]:
-    """Step times (s) of `steps` optimizer steps after one warm-up step, as `training` trains."""
+def measure(preset: str, batch: dict[str, object], decoder: str, steps: int, training: TrainingConfig,
+            frozen: bool = False) -> list[float]:
+    """Step times (s) of `steps` optimizer steps after one warm-up step, as `training` trains.
+
+    `frozen`: the front end is fixed and the steps see the batch's cost volumes instead of its images.
+    """
     model = build_model(load_model_config(preset), seed=0)
     model.set_decoder_mode(decoder)
     model.decoder.union_with_predictions = training.train_masks == "union"
     model.train()
-    plane_weight = training.plane_loss_weight if "disparity" in batch else 0.0
-    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+    plane_weight = training.plane_loss_weight if "disparity" in batch and not frozen else 0.0
+    if frozen:
+        for p in front_end_parameters(model):
+            p.requires_grad_(False)
+        with torch.inference_mode():
+            volume = model.eval().front_end(batch["left"], batch["right"])
+        model.train()
+        batch = {"id": batch["id"], "volume": volume.clone(), "voxel_grid": batch["voxel_grid"]}
+    optimizer = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=1e-3)
     times = []
     for i in range(steps + 1):
         t0 = time.perf_counter()
@@ -62,19 +78,20 @@ def measure(preset: str, batch: dict[str, object], decoder: str, steps: int, tra
 
 
 def run(preset: str, data: str | None, batch_sizes: list[int], decoders: list[str], steps: int,
-        training: TrainingConfig) -> list[list[object]]:
-    """One table row per (decoder, batch size)."""
+        training: TrainingConfig, front_ends: list[str]) -> list[list[object]]:
+    """One table row per (front end, decoder, batch size)."""
     cfg = load_model_config(preset)
     rows: list[list[object]] = []
-    for decoder in decoders:
-        for bs in batch_sizes:
-            batch = (dataset_batch(data, bs, (cfg.input_width_px, cfg.input_height_px)) if data else
-                     synthetic_batch(bs, cfg.input_height_px, cfg.input_width_px))
-            times = measure(preset, batch, decoder, steps, training)
-            med = statistics.median(times)
-            rows.append([preset, f"{cfg.input_width_px}x{cfg.input_height_px}", decoder, bs, f"{med:.2f}",
-                         f"{min(times):.2f}", f"{bs / med:.2f}"])
-            log.info("%s %s batch %d: %.2f s/step", preset, decoder, bs, med)
+    for front_end in front_ends:
+        for decoder in decoders:
+            for bs in batch_sizes:
+                batch = (dataset_batch(data, bs, (cfg.input_width_px, cfg.input_height_px)) if data else
+                         synthetic_batch(bs, cfg.input_height_px, cfg.input_width_px))
+                times = measure(preset, batch, decoder, steps, training, frozen=front_end == "frozen")
+                med = statistics.median(times)
+                rows.append([preset, f"{cfg.input_width_px}x{cfg.input_height_px}", front_end, decoder, bs,
+                             f"{med:.3f}", f"{min(times):.3f}", f"{bs / med:.2f}"])
+                log.info("%s %s %s batch %d: %.3f s/step", preset, front_end, decoder, bs, med)
     return rows
 
 
@@ -85,6 +102,8 @@ def main() -> None:
     parser.add_argument("--batch-sizes", type=int, nargs="+", default=[1, 2, 4])
     parser.add_argument("--decoders", nargs="+", default=["sparse"], choices=("sparse", "dense"))
     parser.add_argument("--steps", type=int, default=4)
+    parser.add_argument("--front-ends", nargs="+", default=["trained"], choices=("trained", "frozen"),
+                        help="frozen: encoder and decoder alone on cached cost volumes (freeze_front_end)")
     parser.add_argument("--training", default="sim",
                         help="training preset whose plane loss and mask gating are timed (plane loss: --data only)")
     parser.add_argument("--threads", type=int, default=2)
@@ -96,14 +115,14 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     torch.use_deterministic_algorithms(not args.no_deterministic, warn_only=True)
     training = load_training_config([args.training])
-    rows = run(args.model, args.data, args.batch_sizes, args.decoders, args.steps, training)
+    rows = run(args.model, args.data, args.batch_sizes, args.decoders, args.steps, training, args.front_ends)
     if args.tiny:
-        rows += run("tiny", None, args.batch_sizes, args.decoders, args.steps, training)
+        rows += run("tiny", None, args.batch_sizes, args.decoders, args.steps, training, args.front_ends)
     print(f"Training throughput ({machine()}; deterministic kernels: {not args.no_deterministic}; "
           f"data: {args.data or 'synthetic'}; training preset {args.training}: plane loss weight "
           f"{training.plane_loss_weight if args.data else 0.0:g}, {training.train_masks} gating; "
           f"median of {args.steps} steps after a warm-up)\n")
-    print(markdown_table(["preset", "input", "decoder", "batch", "s/step (median)", "s/step (best)",
+    print(markdown_table(["preset", "input", "front end", "decoder", "batch", "s/step (median)", "s/step (best)",
                           "samples/s"], rows))
 
 

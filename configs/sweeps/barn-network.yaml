@@ -1,0 +1,13 @@
+# Closed loop with the shipped StereoVoxelNet checkpoint on the worlds of barn-perception.yaml (20 BARN worlds and
+# the three shipped ones), one seed, BARN protocol, measured latency, every level every tick (always-full), so
+# its rows compare with that sweep's oracle and SGBM rows.
+#   simnav sweep configs/sweeps/barn-network.yaml --workers 2
+name: barn-network
+configs: [../trials/barn.yaml]
+set: [trial.progress=false, perception.backend=stereovoxelnet, early_exit.policy=always-full]
+grid:
+  perception.backend: [stereovoxelnet]
+worlds: [barn:1, barn:14, barn:27, barn:40, barn:53, barn:65, barn:79, barn:92, barn:105, barn:118,
+         barn:131, barn:143, barn:157, barn:170, barn:183, barn:196, barn:209, barn:221, barn:235, barn:248,
+         office, warehouse, yard]
+seeds: [0]
