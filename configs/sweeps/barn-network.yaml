@@ -4,7 +4,7 @@
 #   simnav sweep configs/sweeps/barn-network.yaml --workers 2
 name: barn-network
 configs: [../trials/barn.yaml]
-set: [trial.progress=false, perception.backend=stereovoxelnet, early_exit.policy=always-full]
+set: [trial.progress=false, early_exit.policy=always-full]
 grid:
   perception.backend: [stereovoxelnet]
 worlds: [barn:1, barn:14, barn:27, barn:40, barn:53, barn:65, barn:79, barn:92, barn:105, barn:118,
