@@ -4,10 +4,11 @@
 #
 # Why: on the 2 project cores a whole step of the sim preset sees about 4 samples/s, so a few hours are about one
 # epoch, and the encoder is what learns slowly (benchmarks/encoder_capacity.py: even on perfect cost volumes it
-# needs hundreds of passes over the same samples). Without the front end a step is about 25x cheaper
-# (`python benchmarks/train.py --data /work/data/sim --front-ends trained frozen`), so an hour is about a dozen
-# epochs. Building the cache takes one front-end pass over the train and val splits (about 17 min for the sim
-# dataset, resumable) and about 66 KB of disk per sample (1 GB for its train split).
+# needs hundreds of passes over the same samples). Without the front end a step sees 17x the samples per second
+# (`python benchmarks/train.py --data /work/data/sim --batch-sizes 4 16 --front-ends trained frozen`, fresh
+# weights) to 27x (this preset's run against the whole-network run it started from, median of their logs), so an
+# hour is about a dozen epochs. Building the cache takes one front-end pass over the train and val splits (about
+# 19 min for the sim dataset, resumable) and about 66 KB of disk per sample (1 GB for its train split).
 #
 # Settings: batch 16 (steps are cheap; four times upstream's batch for steadier gradients), Adam at 3e-4 (1e-3 is
 # too high for the encoder at batch 4 in benchmarks/encoder_capacity.py) falling on a cosine to 5% at the end,

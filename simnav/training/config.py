@@ -57,7 +57,7 @@ class TrainingConfig:
                                 "children are trained to be empty too)")
     freeze_front_end: bool = spec(False, doc="keep the feature extractor, channel reduction and cost volume of the "
                                              "initial weights (--init) and train the encoder and decoder alone, on "
-                                             "cost volumes computed once per sample (about 25x cheaper steps)")
+                                             "cost volumes computed once per sample (17-27x the samples/s on a CPU)")
     threshold: float = spec(0.5, gt=0.0, lt=1.0, doc="occupancy probability counted as occupied in validation")
     val_split: str = spec("val", choices=("train", "val", "test"), doc="split used for validation")
     val_decoder: str = spec("sparse", choices=("sparse", "dense"),
