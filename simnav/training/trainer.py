@@ -10,6 +10,8 @@ Outputs in the run folder:
                                 and when the run stops), resumable with `--resume`
     checkpoints/best.pt         the training state with the lowest validation loss
     checkpoints/epoch-NNN.pt    the state after each epoch (optional)
+    volume_cache/               with freeze_front_end: each train and val sample's cost volume and occupancy
+                                (simnav.training.volume_cache), made once and reused by resumed runs
 
 Resume is exact: model, Adam, scheduler, sampler position (epoch, batch) and generator states are restored, so
 N steps, a stop and M more steps give bit-identical weights to N + M steps in one go (same device and threads).

@@ -28,6 +28,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, Subset
 
+from simnav.data import DatasetError
 from simnav.io import atomic_write_bytes
 from simnav.perception.stereovoxelnet import StereoVoxelNet
 
@@ -126,8 +127,8 @@ def build_volume_cache(model: StereoVoxelNet, dataset: Dataset, ids: Sequence[st
                                           desc=f"cost volumes ({split})", dynamic_ncols=True) as bar:
             for batch in loader:
                 if list(batch["id"]) != list(ids[done:done + len(batch["id"])]):
-                    raise RuntimeError(f"volume cache {split}: the dataset served samples other than its ids "
-                                       "(a bad sample was skipped?); rerun with on_error=raise to name it")
+                    raise DatasetError(f"volume cache {split}: the dataset served samples other than its ids (a bad "
+                                       "sample was skipped); fix or regenerate it (on_error=raise names the file)")
                 volume = model.front_end(batch["left"].to(device), batch["right"].to(device))
                 n = volume.shape[0]
                 volumes[done:done + n] = volume.float().cpu().numpy().astype(np.float16)
