@@ -1,11 +1,14 @@
-"""Shared bits of the benchmark scripts: the machine description and markdown tables."""
+"""Shared bits of the benchmark scripts: the machine description, markdown tables, the network on stored frames."""
 
 from __future__ import annotations
 
+import argparse
 import os
 import platform
 import statistics
-from collections.abc import Sequence
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
 
 
 def machine() -> str:
@@ -38,3 +41,47 @@ def markdown_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> s
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
     return "\n".join(lines)
+
+
+def exit_code(run: Callable[[list[str] | None], int], argv: list[str] | None = None) -> int:
+    """`run(argv)`, with a SimnavError (a bad dataset or checkpoint) printed as one line and exit code 2, as the
+    CLI does."""
+    from simnav.errors import SimnavError
+
+    try:
+        return run(argv)
+    except SimnavError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+def add_split_arguments(parser: argparse.ArgumentParser, split: str) -> None:
+    """--data, --split, --num, --checkpoint and --threads of the scripts that score the network on stored frames."""
+    parser.add_argument("--data", required=True, help="a simnav dataset folder")
+    parser.add_argument("--split", default=split)
+    parser.add_argument("--num", type=int, default=300, help="frames spread evenly over the split")
+    parser.add_argument("--checkpoint", default=None, help="network weights (default: the shipped checkpoint)")
+    parser.add_argument("--threads", type=int, default=2)
+
+
+def sparse_network_on_split(args: argparse.Namespace) -> tuple[Any, Any, Any, Any, Any]:
+    """What `add_split_arguments` names: (dataset, camera, grid, checkpoint path, sparse network perceiver).
+
+    Raises:
+        SimnavError: not a dataset, an empty split, or a checkpoint that does not fit it (one line).
+    """
+    import torch
+
+    from simnav.data import DatasetError
+    from simnav.perception.network_backend import shipped_checkpoint
+    from simnav.training.data import calib_camera, calib_grid, open_split
+    from simnav.training.evaluate import network_perceiver
+
+    torch.set_num_threads(args.threads)
+    dataset = open_split(args.data, args.split, "raise", False)
+    if dataset is None:
+        raise DatasetError(f"dataset {args.data}: the {args.split} split holds no samples")
+    camera, grid = calib_camera(dataset.calib), calib_grid(dataset.calib)
+    checkpoint = args.checkpoint or shipped_checkpoint()
+    network, _ = network_perceiver(checkpoint, camera, "sparse", dataset.root, dataset.calib, grid)
+    return dataset, camera, grid, checkpoint, network

@@ -16,20 +16,16 @@ occupied 64^3 voxels in each band.
 from __future__ import annotations
 
 import argparse
-import sys
 
 import numpy as np
-import torch
-from common import machine, markdown_table
+from common import add_split_arguments, exit_code, machine, markdown_table, sparse_network_on_split
 from tqdm import tqdm
 
 from simnav.config import SgbmConfig
-from simnav.errors import SimnavError
-from simnav.perception.network_backend import shipped_checkpoint
 from simnav.perception.sgbm import SgbmPerceiver
 from simnav.perception.stereovoxelnet.model_config import FEATURE_STRIDE
-from simnav.training.data import calib_camera, calib_grid, open_split, subset_indices
-from simnav.training.evaluate import fit_prior, load_frame, network_perceiver
+from simnav.training.data import subset_indices
+from simnav.training.evaluate import fit_prior, load_frame
 from simnav.voxels import NUM_LEVELS
 
 
@@ -39,31 +35,15 @@ def band_masks(centres_z_m: np.ndarray, edges_m: list[float]) -> list[np.ndarray
 
 
 def main(argv: list[str] | None = None) -> int:
-    try:
-        return run(argv)
-    except SimnavError as exc:  # a bad dataset or checkpoint: one line, as the CLI does
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    return exit_code(run, argv)
 
 
 def run(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", required=True, help="a simnav dataset folder")
-    parser.add_argument("--split", default="test")
-    parser.add_argument("--num", type=int, default=300, help="frames spread evenly over the split")
-    parser.add_argument("--checkpoint", default=None, help="network weights (default: the shipped checkpoint)")
-    parser.add_argument("--threads", type=int, default=2)
+    add_split_arguments(parser, "test")
     args = parser.parse_args(argv)
-
-    torch.set_num_threads(args.threads)
-    dataset = open_split(args.data, args.split, "raise", False)
-    if dataset is None:
-        print(f"dataset {args.data}: the {args.split} split holds no samples", file=sys.stderr)
-        return 2
-    root, calib = dataset.root, dataset.calib
-    camera, grid = calib_camera(calib), calib_grid(calib)
-    checkpoint = args.checkpoint or shipped_checkpoint()
-    network, _ = network_perceiver(checkpoint, camera, "sparse", root, calib, grid)
+    dataset, camera, grid, checkpoint, network = sparse_network_on_split(args)
+    root = dataset.root
     config = network.model.config
     column_m = config.fx_px / FEATURE_STRIDE * config.baseline_m  # feature disparity (columns) x depth (m)
     far_m = grid.min_m[2] + grid.n_voxels * grid.voxel_size_m

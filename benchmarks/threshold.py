@@ -16,48 +16,29 @@ import argparse
 import sys
 
 import numpy as np
-import torch
-from common import machine, markdown_table
+from common import add_split_arguments, exit_code, machine, markdown_table, sparse_network_on_split
 from tqdm import tqdm
 
-from simnav.errors import SimnavError
 from simnav.perception.metrics import evaluate_pyramid
-from simnav.perception.network_backend import shipped_checkpoint
-from simnav.training.data import calib_camera, calib_grid, open_split, subset_indices
-from simnav.training.evaluate import load_frame, network_perceiver
+from simnav.training.data import subset_indices
+from simnav.training.evaluate import load_frame
 from simnav.voxels import NUM_LEVELS
 
 
 def main(argv: list[str] | None = None) -> int:
-    try:
-        return run(argv)
-    except SimnavError as exc:  # a bad dataset or checkpoint: one line, as the CLI does
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    return exit_code(run, argv)
 
 
 def run(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", required=True, help="a simnav dataset folder")
-    parser.add_argument("--split", default="val")
-    parser.add_argument("--num", type=int, default=300, help="frames spread evenly over the split")
-    parser.add_argument("--checkpoint", default=None, help="network weights (default: the shipped checkpoint)")
+    add_split_arguments(parser, "val")
     parser.add_argument("--thresholds", type=float, nargs="+", default=[0.5, 0.4, 0.3, 0.2])
-    parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args(argv)
     if any(not 0.0 < t < 1.0 for t in args.thresholds):
         print(f"--thresholds must lie in (0, 1), got {args.thresholds}", file=sys.stderr)
         return 2
-
-    torch.set_num_threads(args.threads)
-    dataset = open_split(args.data, args.split, "raise", False)
-    if dataset is None:
-        print(f"dataset {args.data}: the {args.split} split holds no samples", file=sys.stderr)
-        return 2
-    root, calib = dataset.root, dataset.calib
-    camera, grid = calib_camera(calib), calib_grid(calib)
-    checkpoint = args.checkpoint or shipped_checkpoint()
-    network, _ = network_perceiver(checkpoint, camera, "sparse", root, calib, grid)
+    dataset, camera, grid, checkpoint, network = sparse_network_on_split(args)
+    root = dataset.root
     decoder = network.model.decoder
     # [threshold, level]: IoU sum, CD sum, CD count; [threshold]: empty 64^3 predictions
     iou = np.zeros((len(args.thresholds), NUM_LEVELS))
