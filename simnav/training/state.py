@@ -29,7 +29,7 @@ from simnav.config import replace, to_dict
 from simnav.errors import ConfigError
 from simnav.io import atomic_write_bytes
 from simnav.perception.stereovoxelnet import CheckpointError, StereoVoxelNetConfig, build_model, save_checkpoint
-from simnav.perception.stereovoxelnet.checkpoint import read_payload
+from simnav.perception.stereovoxelnet.checkpoint import load_checkpoint, read_payload
 from simnav.types import CameraModel
 
 FORMAT = "simnav-train/1"
@@ -171,7 +171,6 @@ def export_weights(training_checkpoint: Path | str, path: Path | str,
     return ExportReport(out, out.stat().st_size, metadata["step"], metadata["epoch"])
 
 
-
 # Model config fields that only choose how the weights run; a resumed or initial checkpoint may differ in them.
 RUNTIME_FIELDS = ("decoder", "threshold", "channels_last")
 
@@ -198,8 +197,6 @@ def load_initial_weights(path: Path | str, model_config: StereoVoxelNetConfig) -
     Raises:
         CheckpointError: unreadable, neither kind of checkpoint, or made for another model config (one line).
     """
-    from simnav.perception.stereovoxelnet.checkpoint import load_checkpoint
-
     path = Path(path)
     payload = read_payload(path, "initial weights")
     if isinstance(payload, dict) and payload.get("format") == FORMAT:

@@ -187,6 +187,15 @@ def test_frozen_front_end_needs_initial_weights_of_the_preset(dataset: Path, tra
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
 
 
+def test_cli_names_missing_initial_weights(dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "run"
+    assert run(["train", "--data", str(dataset), "--model", "tiny", "--out", str(out),
+                "--init", str(tmp_path / "nope.pt"), "--set", "freeze_front_end=true"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "nope.pt not found" in err[0]
+    assert not out.exists()
+
+
 def test_run_outputs_and_export(trained: Path, tmp_path: Path) -> None:
     for name in ("training.yaml", "model.yaml", "run.json", "train_log.csv", "val_log.csv", "curves.png"):
         assert (trained / name).is_file(), name
