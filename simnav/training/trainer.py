@@ -493,10 +493,10 @@ def _train_loop(cfg: TrainingConfig, model_cfg: StereoVoxelNetConfig, model_pres
     if cfg.freeze_front_end:
         # After the resumed weights are in: the cache is keyed by the front end's weights.
         cache_dir = out / CACHE_DIR
-        train_set = build_volume_cache(model, train_set, train_set.ids, cache_dir, "train", device,
+        train_set = build_volume_cache(model, train_set, cache_dir, "train", device,
                                        cfg.val_batch_size, cfg.num_workers, cfg.progress)
         if val_set is not None:
-            val_set = build_volume_cache(model, val_set, val_set.ids, cache_dir, "val", device, cfg.val_batch_size,
+            val_set = build_volume_cache(model, val_set, cache_dir, "val", device, cfg.val_batch_size,
                                          cfg.num_workers, cfg.progress)
     ckpt_dir = out / "checkpoints"
     ckpt_dir.mkdir(parents=True, exist_ok=True)

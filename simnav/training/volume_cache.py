@@ -20,7 +20,6 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -29,8 +28,10 @@ import torch
 from torch.utils.data import DataLoader, Dataset, Subset
 
 from simnav.data import DatasetError
+from simnav.data.dataset import SimStereoDataset
 from simnav.io import atomic_write_bytes
 from simnav.perception.stereovoxelnet import StereoVoxelNet
+from simnav.voxels import NUM_LEVELS
 
 log = logging.getLogger(__name__)
 
@@ -82,15 +83,14 @@ class CachedVolumeDataset(Dataset):
                 "voxel_grid": grids}
 
 
-def build_volume_cache(model: StereoVoxelNet, dataset: Dataset, ids: Sequence[str], folder: Path, split: str,
+def build_volume_cache(model: StereoVoxelNet, dataset: SimStereoDataset, folder: Path, split: str,
                        device: torch.device, batch_size: int = 8, num_workers: int = 1,
                        progress: bool = True) -> CachedVolumeDataset:
     """Compute (or finish, or reuse) the cache of one split and open it.
 
     Args:
         model: the network whose front end makes the volumes (its mode is restored afterwards).
-        dataset: the split's images and occupancy (a SimStereoDataset at the network's input size).
-        ids: the split's sample ids, in item order.
+        dataset: the split's images and occupancy, at the network's input size; its `ids` key the cache.
         folder: `<run>/volume_cache`.
         split: name used for the files ("train", "val").
         device: where the front end runs.
@@ -101,6 +101,7 @@ def build_volume_cache(model: StereoVoxelNet, dataset: Dataset, ids: Sequence[st
     Returns:
         The cached split.
     """
+    ids = dataset.ids
     folder.mkdir(parents=True, exist_ok=True)
     meta_path = folder / f"{split}.json"
     wanted = {"format": _FORMAT, "front_end_sha256": front_end_hash(model), "ids": list(ids)}
@@ -151,7 +152,8 @@ def build_volume_cache(model: StereoVoxelNet, dataset: Dataset, ids: Sequence[st
 def _new_cache(model: StereoVoxelNet, folder: Path, split: str, rows: int, wanted: dict[str, Any]) -> dict[str, Any]:
     cfg = model.config
     shape = (len(model.planes), cfg.feature_height, cfg.feature_width)
-    sizes = [cfg.n_voxels >> (3 - i) for i in range(4)]
+    grid = cfg.grid()
+    sizes = [grid.level_size(level) for level in range(1, NUM_LEVELS + 1)]
     grid_bytes = (sum(g ** 3 for g in sizes) + 7) // 8
     # The json is written last: until it names these files with rows_done 0, they are not a cache.
     (folder / f"{split}.json").unlink(missing_ok=True)
