@@ -401,6 +401,14 @@ def train(data_dir: Path | str, model_preset: str, out_dir: Path | str, cfg: Tra
         if cfg is None:
             cfg = config_from_dict(payload["training_config"])
     cfg = cfg or TrainingConfig()
+    if payload is not None:
+        # The optimizer state holds one entry per trained tensor, so a run cannot switch between training the
+        # whole network and the head alone; say so instead of failing on the optimizer's parameter groups.
+        was_frozen = bool(payload.get("training_config", {}).get("freeze_front_end", False))
+        if was_frozen != cfg.freeze_front_end:
+            raise ConfigError(f"checkpoint {resume} was trained with freeze_front_end={str(was_frozen).lower()}; "
+                              f"resume it with the same setting, or start a new run from its weights with "
+                              f"--init {resume}")
     initial: dict[str, torch.Tensor] | None = None
     if init is not None:
         if resume is not None:

@@ -184,6 +184,12 @@ def test_frozen_front_end_needs_initial_weights_of_the_preset(dataset: Path, tra
     assert "encoder_norm 'none' vs 'batch'" in str(info.value)
     with pytest.raises(ValueError, match="plane_loss_weight"):
         fast_config(freeze_front_end=True, plane_loss_weight=0.3)
+    # A whole-network run cannot be resumed as a head-only one (its optimizer holds every tensor).
+    last = trained / "checkpoints" / "last.pt"
+    before = last.stat().st_mtime_ns
+    with pytest.raises(ConfigError, match="freeze_front_end=false.*--init"):
+        train(dataset, "tiny", trained, fast_config(max_steps=4, freeze_front_end=True), resume=last)
+    assert last.stat().st_mtime_ns == before
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
 
 
