@@ -270,7 +270,9 @@ def build_parser() -> argparse.ArgumentParser:
     gen.set_defaults(func=cmd_gen_data)
 
     tr = sub.add_parser("train", help="train StereoVoxelNet on a dataset (resumable), or export its weights")
-    tr.add_argument("--data", default=None, help="dataset folder (simnav gen-data); must fit the model preset")
+    tr.add_argument("--data", action="append", default=None, metavar="DIR",
+                    help="dataset folder (simnav gen-data); must fit the model preset; repeat to train on the "
+                         "samples of several datasets together")
     tr.add_argument("--model", default="sim", help="model preset under configs/models/ or a YAML path (default: sim)")
     tr.add_argument("--out", default=None, help="run folder: logs, curves.png, checkpoints/")
     tr.add_argument("--epochs", type=int, default=None, help="epochs in total (default: the config's)")

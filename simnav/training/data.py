@@ -9,13 +9,13 @@ from __future__ import annotations
 import hashlib
 import json
 import random
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, Dataset, Sampler
+from torch.utils.data import ConcatDataset, DataLoader, Dataset, Sampler
 
 from simnav.data.dataset import SimStereoDataset
 from simnav.data.layout import DATASET_INFO, DatasetError
@@ -104,6 +104,40 @@ def dataset_fingerprint(root: Path | str, ids: list[str]) -> dict[str, Any]:
         info = {}
     return {"root": str(root.resolve()), "config_sha256": str(info.get("config_sha256", "")),
             "num_samples": len(ids), "ids_sha256": hashlib.sha256("\n".join(ids).encode()).hexdigest()}
+
+
+def datasets_fingerprint(roots: Sequence[Path | str], ids: Sequence[list[str]]) -> dict[str, Any]:
+    """The training data of a run drawn from one or several datasets (`ids[k]`: the samples used of `roots[k]`).
+
+    One dataset: its `dataset_fingerprint`. Several: {"datasets": [each one's fingerprint], "num_samples": total,
+    "ids_sha256": a hash over the parts' hashes in order}, so the resume check sees any change of part or order.
+    """
+    parts = [dataset_fingerprint(root, part_ids) for root, part_ids in zip(roots, ids, strict=True)]
+    if len(parts) == 1:
+        return parts[0]
+    joined = "\n".join(part["ids_sha256"] for part in parts)
+    return {"datasets": parts, "num_samples": sum(part["num_samples"] for part in parts),
+            "ids_sha256": hashlib.sha256(joined.encode()).hexdigest()}
+
+
+class JoinedDataset(ConcatDataset):
+    """One split of several datasets served as one, in the order given (training on several datasets at once).
+
+    Items are the parts' items, unchanged. Attributes: `parts` (the datasets), `ids` ("K:ID", K = the part's
+    position, so an id names one sample across parts) and `calib` (the first part's calib.json, when the parts
+    have one; every part was checked to fit the same model preset).
+    """
+
+    def __init__(self, parts: Sequence[Dataset]) -> None:
+        super().__init__(list(parts))
+        self.parts: list[Dataset] = list(parts)
+        self.ids: list[str] = [f"{k}:{sample}" for k, part in enumerate(self.parts) for sample in part.ids]
+        self.calib: dict[str, Any] | None = getattr(self.parts[0], "calib", None)
+
+
+def join_parts(parts: Sequence[Dataset]) -> Dataset:
+    """The one dataset of a list of parts: the part itself when there is one (no wrapper), else a JoinedDataset."""
+    return parts[0] if len(parts) == 1 else JoinedDataset(parts)
 
 
 class EpochBatchSampler(Sampler[list[int]]):

@@ -1,5 +1,8 @@
 """`simnav train`: StereoVoxelNet on a simnav dataset with exact resume, validation, logs and checkpoints.
 
+Several datasets (`--data A --data B`, each fitting the model preset) train as one: their train splits are
+joined in the order given and shuffled together, and their val splits are joined for validation.
+
 Outputs in the run folder:
     training.yaml, model.yaml   the resolved TrainingConfig and model config
     run.json                    command, dataset fingerprint, device, threads
@@ -11,7 +14,8 @@ Outputs in the run folder:
     checkpoints/best.pt         the training state with the lowest validation loss
     checkpoints/epoch-NNN.pt    the state after each epoch (optional)
     volume_cache/               with freeze_front_end: each train and val sample's cost volume and occupancy
-                                (simnav.training.volume_cache), made once and reused by resumed runs
+                                (simnav.training.volume_cache), made once and reused by resumed runs; one
+                                cache per dataset and split
 
 Resume is exact: model, Adam, scheduler, sampler position (epoch, batch) and generator states are restored, so
 N steps, a stop and M more steps give bit-identical weights to N + M steps in one go (same device and threads).
@@ -34,10 +38,9 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from torch.utils.data import DataLoader, Subset
+from torch.utils.data import DataLoader, Dataset, Subset
 
 from simnav.config import save_config, to_dict
-from simnav.data.dataset import SimStereoDataset
 from simnav.errors import ConfigError
 from simnav.io import atomic_write_bytes
 from simnav.perception.metrics import evaluate_pyramid
@@ -54,8 +57,9 @@ from simnav.training.data import (
     EpochBatchSampler,
     calib_camera,
     check_dataset_fits,
-    dataset_fingerprint,
+    datasets_fingerprint,
     epoch_seed,
+    join_parts,
     make_loader,
     open_split,
     subset_indices,
@@ -72,7 +76,7 @@ from simnav.training.state import (
     set_rng_state,
     stored_model_config,
 )
-from simnav.training.volume_cache import CACHE_DIR, CachedVolumeDataset, build_volume_cache, front_end_parameters
+from simnav.training.volume_cache import CACHE_DIR, build_volume_cache, front_end_parameters
 from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec
 
 log = logging.getLogger(__name__)
@@ -363,13 +367,14 @@ def lr_factor(cfg: TrainingConfig, total_steps: int) -> Callable[[int], float]:
 # ---------------------------------------------------------------------------------------------------------------
 
 
-def train(data_dir: Path | str, model_preset: str, out_dir: Path | str, cfg: TrainingConfig | None = None,
-          resume: Path | str | None = None, command: str = "",
+def train(data_dir: Path | str | Sequence[Path | str], model_preset: str, out_dir: Path | str,
+          cfg: TrainingConfig | None = None, resume: Path | str | None = None, command: str = "",
           model_overrides: Sequence[str] = (), init: Path | str | None = None) -> TrainResult:
     """Train (or resume training) StereoVoxelNet on a simnav dataset.
 
     Args:
-        data_dir: dataset folder (simnav.data.layout); its calib.json must match the model preset.
+        data_dir: dataset folder (simnav.data.layout), or several to train on all of their samples (in this
+            order: the train splits joined, and the val splits); each calib.json must match the model preset.
         model_preset: configs/models/NAME.yaml name or a YAML path (e.g. "sim").
         out_dir: run folder (created); one holding a run is refused unless that run is resumed.
         cfg: training settings; None = the defaults, or the resumed checkpoint's settings.
@@ -387,7 +392,12 @@ def train(data_dir: Path | str, model_preset: str, out_dir: Path | str, cfg: Tra
         ConfigError: the dataset does not fit the model preset, bad settings, or out_dir holds another run.
         CheckpointError: the checkpoint to resume is unreadable or was made for another model.
     """
-    root, out = Path(data_dir), Path(out_dir)
+    roots = [Path(data_dir)] if isinstance(data_dir, (str, Path)) else [Path(d) for d in data_dir]
+    out = Path(out_dir)
+    if not roots:
+        raise ConfigError("no dataset given; name at least one dataset folder with --data DIR")
+    if len({r.resolve() for r in roots}) < len(roots):
+        raise ConfigError("a dataset is given twice; name each dataset folder once")
     # Everything is checked before the run folder is touched: a refused run writes nothing.
     model_cfg = load_model_config(model_preset, list(model_overrides))
     if model_cfg.decoder == "straight":
@@ -421,16 +431,26 @@ def train(data_dir: Path | str, model_preset: str, out_dir: Path | str, cfg: Tra
         raise ConfigError(f"{out} already holds a training run; continue it with --resume "
                           f"{out / 'checkpoints' / 'last.pt'} or choose another --out folder")
     input_size = (model_cfg.input_width_px, model_cfg.input_height_px)
-    train_set = open_split(root, "train", cfg.on_error, cfg.allow_incomplete, input_size,
-                           load_depth=cfg.plane_loss_weight > 0)
-    if train_set is None:
-        raise ConfigError(f"dataset {root}: the train split holds no samples")
-    check_dataset_fits(root, train_set.calib, model_cfg, model_preset)
-    val_set = open_split(root, cfg.val_split, cfg.on_error, cfg.allow_incomplete, input_size)
+    train_parts, val_parts = [], []
+    for root in roots:
+        part = open_split(root, "train", cfg.on_error, cfg.allow_incomplete, input_size,
+                          load_depth=cfg.plane_loss_weight > 0)
+        if part is None:
+            raise ConfigError(f"dataset {root}: the train split holds no samples")
+        check_dataset_fits(root, part.calib, model_cfg, model_preset)
+        train_parts.append(part)
+        val_part = open_split(root, cfg.val_split, cfg.on_error, cfg.allow_incomplete, input_size)
+        if val_part is not None:
+            val_parts.append(val_part)
+        elif len(roots) > 1:
+            log.warning("dataset %s: the %s split holds no samples; it adds nothing to validation", root,
+                        cfg.val_split)
+    train_set = join_parts(train_parts)
+    val_set = join_parts(val_parts) if val_parts else None
     if val_set is None:
-        log.warning("dataset %s: the %s split holds no samples; training without validation", root, cfg.val_split)
+        log.warning("no %s samples in any dataset; training without validation", cfg.val_split)
     EpochBatchSampler(len(train_set), cfg.batch_size, cfg.seed, 0)  # refuses a split smaller than one batch
-    fingerprint = dataset_fingerprint(root, train_set.ids)
+    fingerprint = datasets_fingerprint(roots, [part.ids for part in train_parts])
 
     device = resolve_device(cfg.device)
     if device.type == "cpu":
@@ -440,16 +460,15 @@ def train(data_dir: Path | str, model_preset: str, out_dir: Path | str, cfg: Tra
     # instead of failing the run.
     torch.use_deterministic_algorithms(cfg.deterministic, warn_only=True)
     try:
-        return _train_loop(cfg, model_cfg, model_preset, root, out, device, payload, resume, command, train_set,
+        return _train_loop(cfg, model_cfg, model_preset, out, device, payload, resume, command, train_set,
                            val_set, fingerprint, initial, init)
     finally:
         torch.use_deterministic_algorithms(deterministic_before)
 
 
-def _train_loop(cfg: TrainingConfig, model_cfg: StereoVoxelNetConfig, model_preset: str, root: Path, out: Path,
+def _train_loop(cfg: TrainingConfig, model_cfg: StereoVoxelNetConfig, model_preset: str, out: Path,
                 device: torch.device, payload: dict[str, Any] | None, resume: Path | str | None, command: str,
-                train_set: SimStereoDataset | CachedVolumeDataset,
-                val_set: SimStereoDataset | CachedVolumeDataset | None, fingerprint: dict[str, Any],
+                train_set: Dataset, val_set: Dataset | None, fingerprint: dict[str, Any],
                 initial: dict[str, torch.Tensor] | None, init: Path | str | None) -> TrainResult:
     """The body of `train` once every input has been checked."""
     camera = calib_camera(train_set.calib)

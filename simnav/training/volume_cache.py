@@ -10,6 +10,7 @@ Files, per split, in `<run>/volume_cache/`:
     {split}-volumes.npy   float16 (N, P, h, w) cost volumes (a numpy memmap)
     {split}-grids.npy     uint8 (N, bytes) the occupancy pyramid of each sample, levels 1..4 packed as bits
     {split}.json          the sample ids, the front end's weight hash, shapes and how many rows are done
+A run on several datasets keeps one cache per dataset and split, named {split}-{k} (k = the dataset's position).
 
 Building is resumable: rows are written in chunks and the json records how many are done, so a killed run
 continues where it stopped; a cache made by other front-end weights or for other samples is rebuilt.
@@ -31,6 +32,7 @@ from simnav.data import DatasetError
 from simnav.data.dataset import SimStereoDataset
 from simnav.io import atomic_write_bytes
 from simnav.perception.stereovoxelnet import StereoVoxelNet
+from simnav.training.data import JoinedDataset
 from simnav.voxels import NUM_LEVELS
 
 log = logging.getLogger(__name__)
@@ -83,14 +85,15 @@ class CachedVolumeDataset(Dataset):
                 "voxel_grid": grids}
 
 
-def build_volume_cache(model: StereoVoxelNet, dataset: SimStereoDataset, folder: Path, split: str,
+def build_volume_cache(model: StereoVoxelNet, dataset: SimStereoDataset | JoinedDataset, folder: Path, split: str,
                        device: torch.device, batch_size: int = 8, num_workers: int = 1,
-                       progress: bool = True) -> CachedVolumeDataset:
+                       progress: bool = True) -> CachedVolumeDataset | JoinedDataset:
     """Compute (or finish, or reuse) the cache of one split and open it.
 
     Args:
         model: the network whose front end makes the volumes (its mode is restored afterwards).
-        dataset: the split's images and occupancy, at the network's input size; its `ids` key the cache.
+        dataset: the split's images and occupancy, at the network's input size; its `ids` key the cache. A
+            JoinedDataset gets one cache per part (`{split}-{k}`), joined the same way.
         folder: `<run>/volume_cache`.
         split: name used for the files ("train", "val").
         device: where the front end runs.
@@ -99,8 +102,11 @@ def build_volume_cache(model: StereoVoxelNet, dataset: SimStereoDataset, folder:
         progress: show a tqdm bar on stderr.
 
     Returns:
-        The cached split.
+        The cached split (a JoinedDataset of cached parts for a JoinedDataset).
     """
+    if isinstance(dataset, JoinedDataset):
+        return JoinedDataset([build_volume_cache(model, part, folder, f"{split}-{k}", device, batch_size,
+                                                 num_workers, progress) for k, part in enumerate(dataset.parts)])
     ids = dataset.ids
     folder.mkdir(parents=True, exist_ok=True)
     meta_path = folder / f"{split}.json"

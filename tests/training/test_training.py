@@ -27,6 +27,7 @@ from simnav.training import (
     train,
     train_step,
 )
+from simnav.training.data import JoinedDataset
 from simnav.training.evaluate import evaluate
 from simnav.training.volume_cache import CachedVolumeDataset
 
@@ -191,6 +192,28 @@ def test_frozen_front_end_needs_initial_weights_of_the_preset(dataset: Path, tra
         train(dataset, "tiny", trained, fast_config(max_steps=4, freeze_front_end=True), resume=last)
     assert last.stat().st_mtime_ns == before
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_training_on_two_datasets_joins_their_samples(dataset: Path, trained: Path, tmp_path: Path) -> None:
+    other = tmp_path / "other"
+    generate_dataset(load_config(SimnavConfig, [TINY_DATA], [*NETWORK_SIZED, "seed=7"]), other)
+    parts = [SimStereoDataset(root, "train", input_size=(160, 128)) for root in (dataset, other)]
+    joined = JoinedDataset(parts)
+    assert len(joined) == len(parts[0]) + len(parts[1]) and len(parts[1]) > 0
+    assert joined[len(parts[0])]["id"] == parts[1].ids[0]
+    assert joined.ids == [f"0:{i}" for i in parts[0].ids] + [f"1:{i}" for i in parts[1].ids]
+    # A head-only run on both: one volume cache per dataset, the samples of both in the run's fingerprint.
+    out = tmp_path / "joined"
+    train([dataset, other], "tiny", out, fast_config(max_steps=2, freeze_front_end=True),
+          init=trained / "checkpoints" / "last.pt")
+    info = json.loads((out / "run.json").read_text())
+    assert info["train_samples"] == len(joined) == info["dataset"]["num_samples"]
+    assert [d["root"] for d in info["dataset"]["datasets"]] == [str(dataset.resolve()), str(other.resolve())]
+    for k, part in enumerate(parts):
+        assert json.loads((out / "volume_cache" / f"train-{k}.json").read_text())["ids"] == part.ids
+    with pytest.raises(ConfigError, match="twice"):
+        train([dataset, dataset], "tiny", tmp_path / "twice", fast_config(max_steps=1))
+    assert not (tmp_path / "twice").exists()
 
 
 def test_cli_names_missing_initial_weights(dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
