@@ -10,7 +10,8 @@ Files, per split, in `<run>/volume_cache/`:
     {split}-volumes.npy   float16 (N, P, h, w) cost volumes (a numpy memmap)
     {split}-grids.npy     uint8 (N, bytes) the occupancy pyramid of each sample, levels 1..4 packed as bits
     {split}.json          the sample ids, the front end's weight hash, shapes and how many rows are done
-A run on several datasets keeps one cache per dataset and split, named {split}-{k} (k = the dataset's position).
+A run on several datasets keeps one cache per dataset and split, named {split}-{k} (k = the position of the
+dataset among those that hold that split, in the order given).
 
 Building is resumable: rows are written in chunks and the json records how many are done, so a killed run
 continues where it stopped; a cache made by other front-end weights or for other samples is rebuilt.
