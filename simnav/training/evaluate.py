@@ -7,6 +7,9 @@ occupied, the same for every frame; a method has to beat it to be using its imag
 section 6): IoU per sample on binary grids with +1 smoothing, averaged over samples; Chamfer distance in m^2
 (squared nearest-neighbour distances, mean per cloud, both directions summed) over the voxel centres, averaged
 over the samples where it is defined; a sample with exactly one empty cloud has no CD and is counted instead.
+Because that mean runs over other frames for each method (a method that predicts nothing where there is nothing
+gains zeros; one that predicts nothing in a hard frame drops it), each level also gets a CD over the shared
+frames: those where the ground truth and every image-based method's cloud are non-empty, the same for all.
 
 Every method sees exactly the frames a robot would: the stored left/right PNGs (after the sensor model) and the
 dataset's camera; the ground truth is the stored occupancy pyramid.
@@ -46,6 +49,8 @@ log = logging.getLogger(__name__)
 
 LABELS = {"sgbm": "SGBM pipeline (OpenCV StereoSGBM)", "network_dense": "StereoVoxelNet, dense decoder",
           "network_sparse": "StereoVoxelNet, sparse decoder", "prior": "Constant prior (no images; reference)"}
+#: The methods that look at the images; the shared-frames CD is taken where all of their clouds are non-empty.
+IMAGE_METHODS = ("sgbm", "network_dense", "network_sparse")
 #: Training samples (spread evenly over the train split) the constant prior is fitted on.
 PRIOR_SAMPLES = 300
 
@@ -70,11 +75,13 @@ def load_frame(root: Path, sid: str, camera: CameraModel, n_voxels: int,
 
 
 @dataclass
-class _Tally:
+class MethodTally:
     """Running sums of one method's metrics."""
 
     iou: list[list[float]] = field(default_factory=lambda: [[] for _ in range(NUM_LEVELS)])
     cd: list[list[float]] = field(default_factory=lambda: [[] for _ in range(NUM_LEVELS)])
+    # Per frame and level: the CD where both clouds are non-empty, else None (for the shared-frames mean).
+    frame_cd: list[list[float | None]] = field(default_factory=lambda: [[] for _ in range(NUM_LEVELS)])
     pred_empty: list[int] = field(default_factory=lambda: [0] * NUM_LEVELS)
     gt_empty: list[int] = field(default_factory=lambda: [0] * NUM_LEVELS)
     both_empty: list[int] = field(default_factory=lambda: [0] * NUM_LEVELS)
@@ -83,6 +90,7 @@ class _Tally:
     macs: list[int] = field(default_factory=list)
 
     def add(self, pred: OccupancyPyramid, gt: OccupancyPyramid, threshold: float, ms: float, macs: int) -> None:
+        """Score one frame's prediction against its ground truth; `ms` and `macs` are what it cost."""
         for i, m in enumerate(evaluate_pyramid(pred, gt, threshold)):
             self.iou[i].append(m.iou)
             self.pred_empty[i] += int(m.chamfer.pred_empty)
@@ -92,10 +100,13 @@ class _Tally:
                 self.cd[i].append(m.chamfer.value_m2)
             else:
                 self.cd_undefined[i] += 1
+            both_clouds = not (m.chamfer.pred_empty or m.chamfer.gt_empty)
+            self.frame_cd[i].append(m.chamfer.value_m2 if both_clouds else None)
         self.ms.append(ms)
         self.macs.append(macs)
 
     def summary(self) -> dict[str, Any]:
+        """JSON data: per level the mean IoU, the mean CD and the empty-cloud counts; time and MACs per frame."""
         levels = []
         for i in range(NUM_LEVELS):
             levels.append({"level": i + 1, "iou": _mean(self.iou[i]), "cd_m2": _mean(self.cd[i]),
@@ -111,6 +122,27 @@ class _Tally:
 
 def _mean(values: Sequence[float]) -> float | None:
     return float(np.mean(values)) if len(values) else None
+
+
+def shared_frames_cd(tallies: dict[str, MethodTally], shared_by: Sequence[str]) -> tuple[list[int], dict[str, list]]:
+    """Each method's mean CD per level over the shared frames.
+
+    The shared frames of a level are those where the ground truth and every `shared_by` method's cloud are
+    non-empty, so every method's mean runs over the same frames.
+
+    Returns:
+        (frames per level, {method: [mean CD (m^2) or None per level]}); a method outside `shared_by` gets a
+        value only where its own cloud is non-empty on every shared frame.
+    """
+    counts, means = [], {name: [] for name in tallies}
+    for i in range(NUM_LEVELS):
+        n = len(tallies[shared_by[0]].frame_cd[i])
+        frames = [f for f in range(n) if all(tallies[m].frame_cd[i][f] is not None for m in shared_by)]
+        counts.append(len(frames))
+        for name, tally in tallies.items():
+            values = [tally.frame_cd[i][f] for f in frames]
+            means[name].append(_mean(values) if frames and all(v is not None for v in values) else None)
+    return counts, means
 
 
 @dataclass(frozen=True)
@@ -178,7 +210,7 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
     if prior is not None:
         perceivers["prior"] = prior
     ids = [dataset.ids[i] for i in subset_indices(len(dataset), num or 0)]
-    tallies = {m: _Tally() for m in perceivers}
+    tallies = {m: MethodTally() for m in perceivers}
     skipped: list[dict[str, str]] = []
     warmed = False
     from tqdm import tqdm
@@ -208,6 +240,10 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
                            f"{skipped[0]['error'] if skipped else 'none'}")
     methods = {name: {"label": LABELS[name], **tallies[name].summary(),
                       "parameters": params if name.startswith("network") else None} for name in perceivers}
+    shared_counts, shared_cd = shared_frames_cd(tallies, IMAGE_METHODS)
+    for name, values in shared_cd.items():
+        for level, value in zip(methods[name]["levels"], values, strict=True):
+            level["cd_shared_m2"] = value
     if prior is not None:
         methods["prior"]["fit"] = {"train_samples": prior.samples, "fractions": list(prior.fractions),
                                    "train_iou": list(prior.fit_iou)}
@@ -217,7 +253,8 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
         "skipped": skipped, "checkpoint": str(path.resolve()),
         "checkpoint_training": {k: ckpt_extra.get(k) for k in ("step", "epoch", "samples_seen", "command")
                                 if k in ckpt_extra},
-        "threshold": threshold, "threads": threads, "sgbm": to_dict(sgbm or SgbmConfig()),
+        "cd_shared_frames": shared_counts, "threshold": threshold, "threads": threads,
+        "sgbm": to_dict(sgbm or SgbmConfig()),
         "machine": {"processor": platform.processor() or platform.machine(), "cpus": torch.get_num_threads(),
                     "torch": torch.__version__, "platform": platform.platform()},
         "conventions": {"iou": "per-sample smoothed IoU (|P and G| + 1) / (|P or G| + 1) of binary grids, mean "
@@ -225,6 +262,8 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
                         "cd_m2": "squared NN distances between voxel centres, mean per cloud, both directions "
                                  "summed (m^2); mean over the frames where it is defined (no cloud empty, or both "
                                  "empty = 0)",
+                        "cd_shared_m2": "the same CD, mean over the shared frames of each level: ground truth "
+                                        "and the clouds of SGBM and both network decoders all non-empty",
                         "macs": "executed conv/linear MACs per frame (simnav.perception.stereovoxelnet.macs); "
                                 "SGBM is not counted (N/A as in the paper)",
                         "ms_per_frame": f"wall time of Perceiver.infer on the CPU with {threads} torch threads, "
@@ -270,8 +309,9 @@ def format_results(results: dict[str, Any]) -> str:
     n = results["frames"]
     lines = [f"# Occupancy from stereo: SGBM vs StereoVoxelNet ({results['split']} split, {n} frames)", "",
              f"Dataset `{results['dataset']}`; checkpoint `{results['checkpoint']}`.", "",
-             "| Method | Level | Grid | CD (m^2) ↓ | IoU ↑ | MACs ↓ | Parameters ↓ | CPU ms/frame ↓ |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| Method | Level | Grid | CD (m^2) ↓ | CD, shared frames (m^2) ↓ | IoU ↑ | MACs ↓ | Parameters ↓ | "
+             "CPU ms/frame ↓ |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for m in results["methods"].values():
         macs = "N/A" if m["macs_per_frame"] is None else f"{m['macs_per_frame'] / 1e9:.2f} G"
         params = "N/A" if m["parameters"] is None else f"{m['parameters'] / 1e6:.2f} M"
@@ -280,7 +320,8 @@ def format_results(results: dict[str, Any]) -> str:
             g = 8 * 2 ** (lv["level"] - 1)
             first = lv["level"] == 1
             lines.append(f"| {m['label'] if first else ''} | {lv['level']} | {g}^3 | {_fmt(lv['cd_m2'])} | "
-                         f"{_fmt(lv['iou'])} | {macs if first else ''} | {params if first else ''} | "
+                         f"{_fmt(lv.get('cd_shared_m2'))} | {_fmt(lv['iou'])} | {macs if first else ''} | "
+                         f"{params if first else ''} | "
                          f"{(_fmt(ms['median'], 1) + ' (median)') if first else ''} |")
     lines += ["", "Empty point clouds per level (frames): a Chamfer distance is undefined when exactly one cloud is "
               "empty; those frames are left out of the CD mean and counted here.", "",
@@ -291,7 +332,10 @@ def format_results(results: dict[str, Any]) -> str:
             lines.append(f"| {m['label'] if lv['level'] == 1 else ''} | {lv['level']} | {lv['pred_empty']} | "
                          f"{lv['gt_empty']} | {lv['both_empty']} | {lv['cd_undefined']} | {lv['cd_samples']} |")
     c = results["conventions"]
-    lines += ["", "Conventions:", f"- IoU: {c['iou']}.", f"- CD: {c['cd_m2']}.", f"- MACs: {c['macs']}.",
+    shared = ", ".join(f"{8 * 2 ** i}^3: {n}" for i, n in enumerate(results["cd_shared_frames"]))
+    lines += ["", "Conventions:", f"- IoU: {c['iou']}.", f"- CD: {c['cd_m2']}.",
+              f"- CD, shared frames: {c['cd_shared_m2']} (frames per level: {shared}); n/a for the prior where "
+              "its cloud is empty on one of them.", f"- MACs: {c['macs']}.",
               f"- CPU ms: {c['ms_per_frame']}; mean and p90 in results.json. Machine: "
               f"{results['machine']['processor']}, torch {results['machine']['torch']}."]
     if results["skipped"]:

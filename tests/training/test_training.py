@@ -28,7 +28,7 @@ from simnav.training import (
     train_step,
 )
 from simnav.training.data import JoinedDataset
-from simnav.training.evaluate import evaluate
+from simnav.training.evaluate import MethodTally, evaluate, shared_frames_cd
 from simnav.training.volume_cache import CachedVolumeDataset
 
 TINY_DATA = configs_dir() / "data" / "tiny.yaml"
@@ -254,9 +254,24 @@ def test_eval_writes_the_table(dataset: Path, trained: Path, tmp_path: Path) -> 
         assert m["ms_per_frame"]["median"] > 0
         assert (m["macs_per_frame"] is None) == (name in ("sgbm", "prior"))
     assert results["methods"]["network_dense"]["parameters"] > 1e6
+    shared = results["cd_shared_frames"]
+    assert len(shared) == 4 and all(0 <= n <= 2 for n in shared)
+    for name in ("sgbm", "network_dense", "network_sparse"):
+        assert [lv["cd_shared_m2"] is None for lv in results["methods"][name]["levels"]] == [n == 0 for n in shared]
     md = (out / "results.md").read_text()
     assert "SGBM" in md and "dense decoder" in md and "sparse decoder" in md and "| 4 | 64^3 |" in md
-    assert "Constant prior" in md
+    assert "Constant prior" in md and "CD, shared frames" in md
+
+
+def test_shared_frames_cd_compares_methods_on_the_same_frames() -> None:
+    # Frame CDs of level 1 (None: a cloud was empty); the other levels have no frames.
+    a, b, prior = MethodTally(), MethodTally(), MethodTally()
+    a.frame_cd[0], b.frame_cd[0], prior.frame_cd[0] = [1.0, None, 3.0, 4.0], [2.0, 5.0, None, 6.0], [None, 1, 1, 1]
+    counts, means = shared_frames_cd({"a": a, "b": b, "prior": prior}, ("a", "b"))
+    assert counts == [2, 0, 0, 0]  # frames 0 and 3
+    assert means["a"][0] == pytest.approx(2.5) and means["b"][0] == pytest.approx(4.0)
+    assert means["prior"][0] is None  # its cloud is empty on frame 0
+    assert means["a"][1:] == [None, None, None]
 
 
 def test_eval_names_a_bad_sample_and_can_skip_it(dataset: Path, trained: Path, tmp_path: Path) -> None:
