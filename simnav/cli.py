@@ -108,7 +108,7 @@ def cmd_gen_data(args: argparse.Namespace) -> int:
     if args.verify:
         report = verify_dataset(Path(args.out))
         print(f"{report.out_dir}: OK, {report.num_samples} samples, {report.num_files} files match the manifest "
-              f"(" + ", ".join(f"{k} {v}" for k, v in report.splits.items()) + ")")
+              f"(" + ", ".join(f"{k} {v} in {report.worlds[k]} worlds" for k, v in report.splits.items()) + ")")
         return 0
     if not args.config:
         from simnav.resources import configs_dir

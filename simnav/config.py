@@ -195,7 +195,9 @@ class SgbmConfig:
 class PerceptionConfig:
     """Which perception backend turns stereo pairs into occupancy, and its settings."""
 
-    backend: str = spec("sgbm", choices=("oracle", "sgbm", "stereovoxelnet"))
+    backend: str = spec("stereovoxelnet", choices=("oracle", "sgbm", "stereovoxelnet"),
+                        doc="stereovoxelnet: the shipped network (needs the default 448x256 camera); sgbm: the "
+                            "classical pipeline; oracle: the renderer's true depth")
     checkpoint: str | None = spec(None, doc="StereoVoxelNet checkpoint path; None = the shipped one")
     model: str = spec("sim", doc="StereoVoxelNet preset under configs/models/ (or a YAML path) when no checkpoint")
     threads: int = spec(2, ge=1, le=256, doc="threads of the backend (torch intra-op, OpenCV); a sweep with "

@@ -120,12 +120,14 @@ class VerifyReport:
         num_samples: samples checked.
         num_files: files whose checksum matched.
         splits: samples per split.
+        worlds: distinct worlds per split.
     """
 
     out_dir: Path
     num_samples: int
     num_files: int
     splits: dict[str, int]
+    worlds: dict[str, int]
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -542,7 +544,8 @@ def verify_dataset(out_dir: Path | str) -> VerifyReport:
             _check_file(root / rel, digest)
             checked += 1
     splits = {s: sum(1 for r in records.values() if r.split == s) for s in SPLITS}
-    return VerifyReport(out_dir=root, num_samples=len(records), num_files=checked, splits=splits)
+    worlds = {s: len({r.world for r in records.values() if r.split == s}) for s in SPLITS}
+    return VerifyReport(out_dir=root, num_samples=len(records), num_files=checked, splits=splits, worlds=worlds)
 
 
 def _check_file(path: Path, digest: str) -> None:

@@ -44,6 +44,8 @@ def reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_tiny_dataset_verifies_and_reads_back(reference: Path) -> None:
     report = verify_dataset(reference)
     assert report.num_samples == 8 and report.num_files == 8 * 5 + 6
+    worlds = {s: {r.world for r in read_manifest(reference).values() if r.split == s} for s in report.splits}
+    assert report.worlds == {s: len(w) for s, w in worlds.items()} and sum(report.worlds.values()) == 4
     for name in ("calib.json", "config.yaml", "manifest.jsonl", "dataset.json", "train.txt", "val.txt", "test.txt"):
         assert (reference / name).is_file()
     calib = json.loads((reference / "calib.json").read_text())

@@ -3,10 +3,11 @@
 from simnav.sim.world_spec import ObstacleSpec, SurfaceSpec, WorldSpec
 from simnav.types import Pose2D
 
-# A small camera keeps each render to a few milliseconds.
+# A small camera keeps each render to a few milliseconds; the shipped network is made for the full-size camera,
+# so these configs perceive with SGBM unless a test says otherwise.
 FAST = ["camera.width_px=160", "camera.height_px=96", "camera.fx_px=67", "camera.fy_px=67",
         "occupancy.n_voxels=32", "occupancy.voxel_size_m=0.2", "occupancy.y_min_m=-6.2", "occupancy.x_min_m=-3.2",
-        "world.texture_px=64", "trial.progress=false", "sensor.noise_std=0"]
+        "world.texture_px=64", "trial.progress=false", "sensor.noise_std=0", "perception.backend=sgbm"]
 
 
 def wall_world(wall_x_m: float = 2.0, goal_x_m: float = 5.0, timeout_s: float = 20.0) -> WorldSpec:
