@@ -11,6 +11,7 @@ from simnav.config import SimnavConfig
 from simnav.errors import ConfigError
 from simnav.perception.base import check_level
 from simnav.perception.stereovoxelnet import (
+    CheckpointError,
     StereoVoxelNet,
     StereoVoxelNetConfig,
     input_scale,
@@ -65,8 +66,12 @@ class StereoVoxelNetPerceiver:
             raise ConfigError(f"perception.checkpoint: {path} not found; train one with `simnav train` "
                               f"or pass --set perception.checkpoint=PATH")
         expected = load_model_config(cfg.perception.model)
-        checkpoint = load_checkpoint(path, expected_camera=camera, expected_config=expected)
-        check_geometry(checkpoint.config, camera, grid)
+        try:
+            checkpoint = load_checkpoint(path, expected_camera=camera, expected_config=expected)
+            check_geometry(checkpoint.config, camera, grid)
+        except (CheckpointError, ConfigError) as exc:
+            # The network is the default backend, so a run on another rig meets this first: name the way out.
+            raise type(exc)(f"{exc}; or run without the network: --perception sgbm (or oracle)") from None
         return cls(checkpoint.model, grid)
 
     def infer(self, frame: StereoFrame, max_level: int = NUM_LEVELS) -> tuple[OccupancyPyramid, ComputeRecord]:

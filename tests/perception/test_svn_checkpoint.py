@@ -5,7 +5,7 @@ import pytest
 import torch
 from svn_helpers import images, tiny_config
 
-from simnav.config import CameraConfig
+from simnav.config import CameraConfig, load_config
 from simnav.errors import ConfigError, SimnavError
 from simnav.perception.network_backend import StereoVoxelNetPerceiver, check_geometry
 from simnav.perception.stereovoxelnet import build_model, prepare_images
@@ -90,3 +90,10 @@ def test_mismatches_fail_with_a_one_line_error(saved, tmp_path):
         load_checkpoint(junk)
     with pytest.raises(CheckpointError, match="not found"):
         load_checkpoint(tmp_path / "missing.pt")
+
+
+def test_the_default_network_on_another_camera_names_the_other_backends():
+    cfg = load_config(overrides=["camera.width_px=320", "perception.backend=stereovoxelnet"])
+    with pytest.raises(CheckpointError, match="another camera.*--perception sgbm") as err:
+        StereoVoxelNetPerceiver.from_config(cfg)
+    assert "\n" not in str(err.value)
