@@ -51,12 +51,13 @@ def run(argv: list[str] | None) -> int:
         for ti, threshold in enumerate(args.thresholds):
             decoder.threshold = threshold
             pred, _ = network.infer(frame, NUM_LEVELS)
-            for li, m in enumerate(evaluate_pyramid(pred, gt, threshold)):
+            metrics = evaluate_pyramid(pred, gt, threshold)
+            for li, m in enumerate(metrics):
                 iou[ti, li] += m.iou
                 if m.chamfer.defined:
                     cd[ti, li] += m.chamfer.value_m2
                     cd_n[ti, li] += 1
-            empty[ti] += int(not (pred.probability(NUM_LEVELS) >= threshold).any())
+            empty[ti] += int(metrics[-1].chamfer.pred_empty)
     n = len(ids)
     print(f"machine: {machine()}")
     print(f"data: {args.data} ({args.split}, {n} frames); checkpoint {checkpoint}\n")

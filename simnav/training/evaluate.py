@@ -320,7 +320,7 @@ def format_results(results: dict[str, Any]) -> str:
             g = 8 * 2 ** (lv["level"] - 1)
             first = lv["level"] == 1
             lines.append(f"| {m['label'] if first else ''} | {lv['level']} | {g}^3 | {_fmt(lv['cd_m2'])} | "
-                         f"{_fmt(lv.get('cd_shared_m2'))} | {_fmt(lv['iou'])} | {macs if first else ''} | "
+                         f"{_fmt(lv['cd_shared_m2'])} | {_fmt(lv['iou'])} | {macs if first else ''} | "
                          f"{params if first else ''} | "
                          f"{(_fmt(ms['median'], 1) + ' (median)') if first else ''} |")
     lines += ["", "Empty point clouds per level (frames): a Chamfer distance is undefined when exactly one cloud is "
