@@ -54,7 +54,12 @@ def cmd_render(args: argparse.Namespace) -> int:
 
     cfg = resolve_config(args)
     pose = parse_pose(args.pose) if args.pose else None
-    paths = render_snapshot(args.world, Path(args.out), cfg, pose)
+    paths, perceived = render_snapshot(args.world, Path(args.out), cfg, pose, args.perception)
+    for p in perceived:
+        finest = p.metrics[-1]
+        cd = f"{finest.chamfer.value_m2:.2f} m^2" if finest.chamfer.defined else "undefined (an empty cloud)"
+        print(f"{p.backend}: IoU " + "/".join(f"{m.iou:.2f}" for m in p.metrics) + f" (8^3..64^3), 64^3 CD {cd}, "
+              f"{finest.pred_occupied} of {finest.gt_occupied} voxels, {p.milliseconds:.0f} ms")
     print(f"wrote {len(paths)} files to {args.out}: " + ", ".join(p.name for p in paths))
     return 0
 
@@ -217,6 +222,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="world source: a name under worlds/, a YAML path, barn:N, random:KIND:SEED")
     render.add_argument("--out", required=True, help="output folder")
     render.add_argument("--pose", default=None, help="robot pose x,y[,yaw] in the world frame (default: start)")
+    render.add_argument("--perception", action="append", default=[],
+                        help="also run this backend (oracle | sgbm | stereovoxelnet) on the frame and show what it "
+                             "found, missed and imagined from above; repeatable")
     add_config_options(render)
     render.set_defaults(func=cmd_render)
 

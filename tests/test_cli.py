@@ -30,6 +30,31 @@ def test_render_writes_every_output(tmp_path: Path, capsys):
     assert "wrote 6 files" in capsys.readouterr().out
 
 
+def test_render_runs_perception_backends_and_scores_them(tmp_path: Path, capsys):
+    out = tmp_path / "office"
+    assert run(["render", "--world", "office", "--out", str(out), *SMALL,
+                "--perception", "oracle", "--perception", "sgbm"]) == 0
+    printed = capsys.readouterr().out
+    # the oracle voxelises the true depth, so it scores perfectly against the visible occupancy; SGBM does not
+    assert "oracle: IoU 1.00/1.00/1.00/1.00" in printed and "64^3 CD 0.00 m^2" in printed
+    sgbm_line = next(line for line in printed.splitlines() if line.startswith("sgbm: IoU"))
+    assert "1.00/1.00/1.00/1.00" not in sgbm_line
+    occupancy = np.load(out / "occupancy.npz")
+    np.testing.assert_array_equal(occupancy["oracle_64"], occupancy["visible_64"])
+    assert occupancy["sgbm_64"].shape == (64, 64, 64) and occupancy["sgbm_64"].sum() > 0
+    # left, right, depth (160 px wide), the truth from above and one top view per backend (96 px), 4 px gaps
+    preview = np.asarray(Image.open(out / "preview.png"))
+    assert preview.shape == (96, 3 * 160 + 3 * 96 + 5 * 4, 3)
+
+
+def test_render_refuses_an_unknown_backend_before_rendering(tmp_path: Path, capsys):
+    out = tmp_path / "out"
+    assert run(["render", "--out", str(out), *SMALL, "--perception", "lidar"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "lidar" in err and "stereovoxelnet" in err and len(err.splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize("args, fragment", [
     (["--world", "no_such_world"], "no_such_world"),
     (["--world", "barn:6"], "barn"),
