@@ -59,6 +59,7 @@ class StereoDwaAgent:
         pose = odometry.pose
         robot_xy = np.array([pose.x_m, pose.y_m])
         mapping_ms = 0.0
+        pyramid = None
         if self.level == 0:  # the early-exit policy skips this perception tick: plan on the current map
             record = ComputeRecord(level=0)
             self.level = self.policy.next_level(None, 0, odometry.twist.v_mps, pose)
@@ -81,7 +82,8 @@ class StereoDwaAgent:
         return AgentStep(twist=local.cmd, perception=record, mapping_ms=mapping_ms, planner_ms=planner_ms,
                          recovery=bool(local.recovery),
                          info={"replanned": plan.reason, "admissible": local.n_admissible,
-                               "recovery": local.recovery, "has_path": plan.path is not None})
+                               "recovery": local.recovery, "has_path": plan.path is not None},
+                         occupancy=pyramid)
 
     def costmap_image(self, size_px: int = 256) -> np.ndarray:
         """The local costmap as (size_px, size_px, 3) RGB, world +y up.

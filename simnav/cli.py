@@ -91,6 +91,10 @@ def cmd_trial(args: argparse.Namespace) -> int:
           f"{float(m['macs_per_tick']) / 1e9:.2f} GMAC/tick; real-time factor {m['real_time_factor']:.2f}")
     if "barn_score" in m:
         print(f"BARN score {m['barn_score']:.3f}")
+    if "perception_iou_mean" in m:
+        recall = m["near_recall_mean"]
+        print(f"perception against the truth over {m['scored_ticks']} ticks: IoU {m['perception_iou_mean']:.2f}, "
+              f"near recall {'n/a (no near obstacle)' if recall is None else f'{recall:.2f}'}")
     print(f"outputs in {result.out_dir}")
     return 0
 

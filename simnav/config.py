@@ -258,6 +258,11 @@ class TrialConfig:
     motion_start_m: float = spec(0.1, ge=0.0, doc="BARN timer starts once the robot has moved this far (m)")
     agent: str = spec("stereo_dwa", doc="agent name under agents/ or module:Class")
     progress: bool = spec(True, doc="show a progress bar on long trials")
+    score_perception: bool = spec(False, doc="score every perceived tick against the true depth: IoU and the "
+                                             "recall of near obstacles (simnav.trials.perception_score)")
+    score_range_m: float = spec(2.0, gt=0.0, le=20.0, doc="obstacles this near the camera count for near_recall (m)")
+    score_tolerance_m: float = spec(0.1, ge=0.0, le=1.0,
+                                    doc="a predicted obstacle this close to a true one counts as finding it (m)")
 
     def physics_steps_per_tick(self, physics_rate_hz: int) -> int:
         """Physics steps per control tick; the rates must divide exactly."""

@@ -14,6 +14,7 @@ from typing import Any, Protocol
 from simnav.config import SimnavConfig
 from simnav.errors import ConfigError
 from simnav.types import ComputeRecord, Odometry, Pose2D, StereoFrame, Twist
+from simnav.voxels import OccupancyPyramid
 
 
 @dataclass
@@ -27,6 +28,8 @@ class AgentStep:
         planner_ms: wall time of global + local planning (ms).
         recovery: whether a recovery behaviour produced the command.
         info: free-form diagnostics.
+        occupancy: the camera-frame occupancy perceived this tick (None when the tick was not perceived or the
+            agent keeps none); `trial.score_perception` scores it against the truth.
     """
 
     twist: Twist
@@ -35,6 +38,7 @@ class AgentStep:
     planner_ms: float = 0.0
     recovery: bool = False
     info: dict[str, Any] = field(default_factory=dict)
+    occupancy: OccupancyPyramid | None = None
 
 
 class Agent(Protocol):

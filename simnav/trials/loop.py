@@ -22,6 +22,7 @@ from simnav.sim.scene import Scene
 from simnav.trials.agent import Agent, AgentStep
 from simnav.trials.latency import CommandSchedule, command_delay_s
 from simnav.trials.metrics import TrialSummary, polyline_length
+from simnav.trials.perception_score import score_perception
 from simnav.trials.records import StepRecord, StepWriter
 from simnav.trials.video import TrialVideo
 from simnav.types import CollisionEvent, Odometry, Pose2D, StereoFrame
@@ -107,6 +108,10 @@ class TrialLoop:
         next_tick_step = self.step + ticks_ahead * self.steps_per_tick
         pose = odometry.pose
         clearance = float(scene.world.distance_xy(transform_xy(self.outline, pose)).min())
+        score = None
+        if self.cfg.trial.score_perception and result.occupancy is not None and result.perception.level > 0:
+            score = score_perception(result.occupancy, result.perception.level, frame, self.cfg.costmap,
+                                     self.cfg.trial)
         record = StepRecord(
             tick=self.tick, time_s=now, x_m=pose.x_m, y_m=pose.y_m, yaw_rad=pose.yaw_rad,
             cmd_v_mps=result.twist.v_mps, cmd_w_radps=result.twist.w_radps,
@@ -120,7 +125,8 @@ class TrialLoop:
             macs=int(result.perception.macs),
             active_voxels=";".join(str(v) for v in result.perception.active_voxels),
             mapping_ms=result.mapping_ms, planner_ms=result.planner_ms, render_ms=render_ms,
-            physics_ms=self.physics_s_since_tick * 1e3, latency_s=delay, recovery=result.recovery)
+            physics_ms=self.physics_s_since_tick * 1e3, latency_s=delay, recovery=result.recovery,
+            perception_iou=score.iou if score else math.nan, near_recall=score.near_recall if score else math.nan)
         self.physics_s_since_tick = 0.0
         self.records.append(record)
         if self.writer is not None:

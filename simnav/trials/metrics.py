@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -98,6 +99,14 @@ def trial_metrics(records: Sequence[StepRecord], summary: TrialSummary) -> dict[
         "wall_time_s": summary.wall_time_s,
         "real_time_factor": summary.sim_time_s / summary.wall_time_s if summary.wall_time_s > 0 else None,
     }
+    scored = [r for r in records if not math.isnan(r.perception_iou)]
+    if scored:
+        # Only with trial.score_perception: the mean over perceived ticks; near recall over the ticks whose truth
+        # held a near obstacle.
+        near = [r.near_recall for r in scored if not math.isnan(r.near_recall)]
+        metrics["perception_iou_mean"] = float(np.mean([r.perception_iou for r in scored]))
+        metrics["near_recall_mean"] = float(np.mean(near)) if near else None
+        metrics["scored_ticks"] = len(scored)
     if summary.reference_path_m is not None:
         metrics["barn_reference_path_m"] = summary.reference_path_m
         metrics["barn_optimal_time_s"] = summary.reference_path_m / BARN_REFERENCE_SPEED_MPS

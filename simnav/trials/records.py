@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
@@ -15,7 +16,8 @@ class StepRecord:
 
     Poses are in the world frame (m, rad); velocities in the robot frame (m/s, rad/s); times are simulated
     seconds except the `*_ms` fields, which are wall milliseconds on the machine that ran the trial
-    (`physics_ms` covers the physics steps since the previous logged tick).
+    (`physics_ms` covers the physics steps since the previous logged tick). `perception_iou` and `near_recall`
+    are NaN unless `trial.score_perception` scored the tick (simnav.trials.perception_score).
     """
 
     tick: int
@@ -42,6 +44,8 @@ class StepRecord:
     physics_ms: float
     latency_s: float
     recovery: bool
+    perception_iou: float = math.nan
+    near_recall: float = math.nan
 
     @classmethod
     def columns(cls) -> list[str]:

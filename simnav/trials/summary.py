@@ -20,7 +20,7 @@ from simnav.trials.plots import save_figure  # noqa: E402
 
 COLUMNS = ("config_id", "world", "seed", "outcome", "success", "collisions", "time_to_goal_s", "spl", "barn_score",
            "path_length_m", "min_clearance_m", "perception_ms_mean", "perceived_tick_fraction", "macs_per_sim_s",
-           "real_time_factor", "message")
+           "real_time_factor", "perception_iou_mean", "near_recall_mean", "message")
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -81,20 +81,32 @@ def per_config(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             "perception_ms": mean_interval([r["perception_ms_mean"] for r in ran]),
             "perceived_ticks": mean_interval([_float(r.get("perceived_tick_fraction")) for r in ran]),
             "gmacs_per_sim_s": mean_interval([float(r["macs_per_sim_s"]) / 1e9 for r in ran]),
+            "perception_iou": mean_interval([_float(r.get("perception_iou_mean")) for r in ran]),
+            "near_recall": mean_interval([_float(r.get("near_recall_mean")) for r in ran]),
         })
     return out
 
 
 def summary_markdown(rows: Sequence[dict[str, Any]], name: str) -> str:
-    """The per-configuration table (means with 95% intervals over worlds and seeds)."""
+    """The per-configuration table (means with 95% intervals over worlds and seeds).
+
+    Trials run with `trial.score_perception` add two columns: tick IoU and near recall (per trial means over its
+    perceived ticks, then the mean over trials).
+    """
+    configs = per_config(rows)
+    scored = any(not math.isnan(c["perception_iou"][0]) for c in configs)
     lines = [f"# Sweep {name}", "",
              "Per configuration, over its worlds and seeds; [95% interval] (Wilson for rates, normal for means). "
              "Perception ms: mean per control tick, a tick the early-exit policy skipped counting 0; perceived "
-             "ticks: the share of ticks that ran perception.", "",
+             "ticks: the share of ticks that ran perception."
+             + (" Tick IoU: the decoded level against the true depth's occupancy; near recall: the share of true "
+                "obstacle columns within trial.score_range_m the costmap was told of (simnav.trials.perception_score)."
+                if scored else ""), "",
              "| config | trials | success | collisions / trial | collision rate | timeout+stuck rate | BARN score "
-             "| SPL | time to goal (s) | perception ms | perceived ticks | GMAC / sim s |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for c in per_config(rows):
+             "| SPL | time to goal (s) | perception ms | perceived ticks | GMAC / sim s |"
+             + (" tick IoU | near recall |" if scored else ""),
+             "|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|---|" if scored else "")]
+    for c in configs:
         lo, hi = c["success_ci"]
         failed = f" ({c['failed']} failed)" if c["failed"] else ""
         lines.append(f"| {c['config_id']} | {c['trials']}{failed} | {_fmt(c['success'], lo, hi)} "
@@ -102,7 +114,8 @@ def summary_markdown(rows: Sequence[dict[str, Any]], name: str) -> str:
                      f"| {_fmt(*c['barn_score'], digits=3)} | {_fmt(*c['spl'])} "
                      f"| {_fmt(*c['time_to_goal_s'], digits=1)} "
                      f"| {_fmt(*c['perception_ms'], digits=1)} | {_fmt(*c['perceived_ticks'])} "
-                     f"| {_fmt(*c['gmacs_per_sim_s'])} |")
+                     f"| {_fmt(*c['gmacs_per_sim_s'])} |"
+                     + (f" {_fmt(*c['perception_iou'])} | {_fmt(*c['near_recall'])} |" if scored else ""))
     failures = [r for r in rows if r["outcome"] == "failed"]
     if failures:
         lines += ["", "Failed trials:", ""] + [f"- {r['config_id']} / {r['world']} / seed {r['seed']}: {r['message']}"

@@ -260,7 +260,8 @@ def row_from_metrics(job: TrialJob, metrics: dict[str, Any]) -> dict[str, Any]:
             "min_clearance_m": metrics.get("min_clearance_m"), "perception_ms_mean": perception.get("mean"),
             "perceived_tick_fraction": perceived_tick_fraction(metrics),
             "macs_per_sim_s": metrics["macs_per_sim_s"], "real_time_factor": metrics.get("real_time_factor"),
-            "message": metrics.get("message", "")}
+            "perception_iou_mean": metrics.get("perception_iou_mean"),
+            "near_recall_mean": metrics.get("near_recall_mean"), "message": metrics.get("message", "")}
 
 
 def perceived_tick_fraction(metrics: dict[str, Any]) -> float | None:
