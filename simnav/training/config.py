@@ -58,6 +58,9 @@ class TrainingConfig:
     freeze_front_end: bool = spec(False, doc="keep the feature extractor, channel reduction and cost volume of the "
                                              "initial weights (--init) and train the encoder and decoder alone, on "
                                              "cost volumes computed once per sample (17-27x the samples/s on a CPU)")
+    freeze_front_end_norm: bool = spec(False, doc="keep the front end's BatchNorm layers in eval mode while the whole "
+                                                  "network trains: their running statistics stay those of the "
+                                                  "initial weights (fine-tuning a trained network on small batches)")
     threshold: float = spec(0.5, gt=0.0, lt=1.0, doc="occupancy probability counted as occupied in validation")
     val_split: str = spec("val", choices=("train", "val", "test"), doc="split used for validation")
     val_decoder: str = spec("sparse", choices=("sparse", "dense"),

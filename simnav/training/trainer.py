@@ -76,7 +76,7 @@ from simnav.training.state import (
     set_rng_state,
     stored_model_config,
 )
-from simnav.training.volume_cache import CACHE_DIR, build_volume_cache, front_end_parameters
+from simnav.training.volume_cache import CACHE_DIR, FRONT_END_MODULES, build_volume_cache, front_end_parameters
 from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec
 
 log = logging.getLogger(__name__)
@@ -340,6 +340,20 @@ def _csv_text(columns: list[str], rows: list[dict[str, Any]]) -> str:
     return buffer.getvalue()
 
 
+def set_training_mode(model: StereoVoxelNet, cfg: TrainingConfig) -> None:
+    """Train mode, except the front end's BatchNorm layers with `cfg.freeze_front_end_norm` (eval mode).
+
+    In eval mode a BatchNorm normalises with its running statistics and does not update them, so a front end
+    trained on large, varied batches keeps its statistics when a run fine-tunes it four samples at a time.
+    """
+    model.train()
+    if cfg.freeze_front_end_norm:
+        for name in FRONT_END_MODULES:
+            for module in getattr(model, name).modules():
+                if isinstance(module, torch.nn.modules.batchnorm._BatchNorm):
+                    module.eval()
+
+
 def resolve_device(choice: str) -> torch.device:
     """"auto" -> CUDA when available, else CPU; "cuda" without a GPU is a ConfigError."""
     if choice == "cuda" and not torch.cuda.is_available():
@@ -481,7 +495,8 @@ def _train_loop(cfg: TrainingConfig, model_cfg: StereoVoxelNetConfig, model_pres
                                   f"{str(exc).splitlines()[0]}") from None
     model.set_decoder_mode(cfg.decoder)
     model.decoder.union_with_predictions = cfg.train_masks == "union"
-    model.to(device).train()
+    model.to(device)
+    set_training_mode(model, cfg)
     if cfg.freeze_front_end:
         for p in front_end_parameters(model):
             p.requires_grad_(False)
@@ -558,6 +573,7 @@ def _train_loop(cfg: TrainingConfig, model_cfg: StereoVoxelNetConfig, model_pres
         if val_set is None or not indices:
             return
         result = validate(model, val_set, indices, cfg, device, grid, step, epoch, kind, stop)
+        set_training_mode(model, cfg)  # validate restores plain train mode
         if result is None:
             return
         last_val = result

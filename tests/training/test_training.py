@@ -176,6 +176,24 @@ def test_frozen_front_end_trains_on_cached_volumes_and_resumes_exactly(dataset: 
     assert all(torch.equal(end[k], again[k]) for k in end)
 
 
+def test_frozen_front_end_norm_keeps_its_running_statistics_while_the_weights_train(dataset: Path, trained: Path,
+                                                                                     tmp_path: Path) -> None:
+    init = trained / "checkpoints" / "last.pt"
+    start = load_training_state(init)["state_dict"]
+    stats = [k for k in start if k.split(".")[0] == "features" and k.endswith(("running_mean", "running_var"))]
+    assert stats
+    ends = {}
+    for frozen in (True, False):
+        out = tmp_path / f"norm-{frozen}"
+        train(dataset, "tiny", out, fast_config(max_steps=2, freeze_front_end_norm=frozen), init=init)
+        ends[frozen] = load_training_state(out / "checkpoints" / "last.pt")["state_dict"]
+    assert all(torch.equal(start[k], ends[True][k]) for k in stats)
+    assert not all(torch.equal(start[k], ends[False][k]) for k in stats)
+    # the front end's weights still train
+    weights = [k for k in start if k.split(".")[0] == "features" and k.endswith("weight") and start[k].dim() == 4]
+    assert any(not torch.equal(start[k], ends[True][k]) for k in weights)
+
+
 def test_frozen_front_end_needs_initial_weights_of_the_preset(dataset: Path, trained: Path, tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="--init"):
         train(dataset, "tiny", tmp_path / "a", fast_config(max_steps=1, freeze_front_end=True))
