@@ -59,7 +59,7 @@ def cmd_render(args: argparse.Namespace) -> int:
         finest = p.metrics[-1]
         cd = f"{finest.chamfer.value_m2:.2f} m^2" if finest.chamfer.defined else "undefined (an empty cloud)"
         print(f"{p.backend}: IoU " + "/".join(f"{m.iou:.2f}" for m in p.metrics) + f" (8^3..64^3), 64^3 CD {cd}, "
-              f"{finest.pred_occupied} of {finest.gt_occupied} voxels, {p.milliseconds:.0f} ms")
+              f"{finest.pred_occupied} of {finest.gt_occupied} voxels, {p.milliseconds:.0f} ms (first call)")
     print(f"wrote {len(paths)} files to {args.out}: " + ", ".join(p.name for p in paths))
     return 0
 

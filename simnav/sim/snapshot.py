@@ -42,7 +42,8 @@ class PerceivedFrame:
         backend: the backend's name (simnav.perception.factory.BACKENDS).
         pyramid: its occupancy, every level decoded (camera frame, the config's ROI).
         metrics: IoU and Chamfer distance per level against the visible occupancy, coarse to fine.
-        milliseconds: wall time of its `infer` call (ms).
+        milliseconds: wall time of its one `infer` call (ms), first-call warm-up included (a trial's per-tick
+            figures are the ones to quote).
     """
 
     backend: str
@@ -84,6 +85,7 @@ def render_snapshot(world: str, out_dir: Path | str, cfg: SimnavConfig, pose: Po
         ConfigError: an unknown backend, or a network checkpoint that does not fit the camera or ROI (checked
             before anything is rendered or written).
     """
+    backends = list(dict.fromkeys(backends))  # a backend named twice runs once
     for backend in backends:
         if backend not in BACKENDS:
             raise ConfigError(f"unknown perception backend {backend!r}: choose one of {', '.join(BACKENDS)}")
