@@ -1,10 +1,10 @@
 # Closed loop with the shipped StereoVoxelNet checkpoint on the worlds of barn-perception.yaml (20 BARN worlds and
 # the three shipped ones), one seed, BARN protocol, measured latency, every level every tick (always-full), so
-# its rows compare with that sweep's oracle and SGBM rows.
+# its rows compare with that sweep's oracle and SGBM rows; every tick scored against the true depth.
 #   simnav sweep configs/sweeps/barn-network.yaml --workers 2
 name: barn-network
 configs: [../trials/barn.yaml]
-set: [trial.progress=false, early_exit.policy=always-full]
+set: [trial.progress=false, early_exit.policy=always-full, trial.score_perception=true]
 grid:
   perception.backend: [stereovoxelnet]
 worlds: [barn:1, barn:14, barn:27, barn:40, barn:53, barn:65, barn:79, barn:92, barn:105, barn:118,

@@ -1,9 +1,9 @@
 # Closed loop on 20 BARN worlds (every ~13th index: density rises with the index) and the three shipped worlds,
-# with ground-truth (oracle) and SGBM perception, BARN protocol.
+# with ground-truth (oracle) and SGBM perception, BARN protocol; every tick scored against the true depth.
 #   simnav sweep configs/sweeps/barn-perception.yaml --workers 2
 name: barn-perception
 configs: [../trials/barn.yaml]
-set: [trial.progress=false]
+set: [trial.progress=false, trial.score_perception=true]
 grid:
   perception.backend: [oracle, sgbm]
 worlds: [barn:1, barn:14, barn:27, barn:40, barn:53, barn:65, barn:79, barn:92, barn:105, barn:118,
