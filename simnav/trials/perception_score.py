@@ -6,9 +6,9 @@ voxelised on the same ROI: what the oracle backend reports):
 - `perception_iou`: the IoU of the decoded level, as `simnav eval` scores a dataset frame;
 - `near_recall`: of the obstacle columns near the robot in the truth (camera-grid columns (ix, iz) of the
   decoded level holding a voxel in the costmap's height band whose centre lies within `score_range_m` of the
-  camera, measured on the ground), the share the prediction also marks as an obstacle, in the same column or one
-  within `score_tolerance_m`. A miss there is what ends a trial in a collision; a phantom only costs a detour, so
-  this is recall, not IoU.
+  camera, measured in the camera's x-z plane), the share the prediction also marks as an obstacle, in the same
+  column or one within `score_tolerance_m`. A miss there is what ends a trial in a collision; a phantom only
+  costs a detour, so this is recall, not IoU.
 
 The truth costs one back-projection per tick (about as much as the oracle backend); it runs outside the timed
 agent call, so it changes neither the measured latency nor the outcome.
@@ -68,7 +68,10 @@ def band_columns(pyramid: OccupancyPyramid, level: int, world_T_cam: np.ndarray,
 
 
 def column_ranges(pyramid: OccupancyPyramid, level: int) -> np.ndarray:
-    """Distance on the ground from the camera to each column centre of `level` (m), (n, n) indexed [ix, iz]."""
+    """Distance from the camera to each column centre of `level` in the camera's x-z plane (m), (n, n) [ix, iz].
+
+    For the level camera of the default mount that plane is parallel to the ground, so this is the ground range.
+    """
     spec = pyramid.spec
     n = pyramid.spec.level_size(level)
     size = spec.level_voxel_size_m(level)
