@@ -7,8 +7,8 @@ voxelised on the same ROI: what the oracle backend reports):
 - `near_recall`: of the obstacle columns near the robot in the truth (camera-grid columns (ix, iz) of the
   decoded level holding a voxel in the costmap's height band whose centre lies within `score_range_m` of the
   camera, measured in the camera's x-z plane), the share the prediction also marks as an obstacle, in the same
-  column or one within `score_tolerance_m`. A miss there is what ends a trial in a collision; a phantom only
-  costs a detour, so this is recall, not IoU.
+  column or one within `score_tolerance_m`. A miss there is what ends a trial in a collision, so this is a
+  recall; phantoms (which block the way instead) show in the IoU.
 
 The truth costs one back-projection per tick (about as much as the oracle backend); it runs outside the timed
 agent call, so it changes neither the measured latency nor the outcome.
