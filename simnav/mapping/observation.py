@@ -23,6 +23,28 @@ from simnav.voxels import OccupancyPyramid, VoxelGridSpec
 _BAND_SAMPLES = 6
 
 
+def in_band_voxels(occupancy: OccupancyPyramid, level: int, world_T_cam: np.ndarray, band_m: tuple[float, float],
+                   threshold: float) -> tuple[np.ndarray, np.ndarray]:
+    """The occupied voxels of `level` whose centres lie in a world height band.
+
+    Args:
+        occupancy: camera-frame occupancy probabilities.
+        level: pyramid level (1 = coarsest).
+        world_T_cam: (4, 4) pose of the left optical frame in the world (world z is up).
+        band_m: (min, max) world heights (m), both included.
+        threshold: probability at which a voxel counts as occupied.
+
+    Returns:
+        ((K, 3) int64 voxel indices [ix, iy, iz] at `level`, (K, 3) float64 world-frame centres (m)).
+    """
+    world_T_cam = np.asarray(world_T_cam, dtype=np.float64)
+    occupied = np.argwhere(occupancy.binary(level, threshold))
+    centres_world = occupancy.spec.indices_to_points(occupied, level) @ world_T_cam[:3, :3].T + world_T_cam[:3, 3]
+    z = centres_world[:, 2]
+    in_band = (z >= band_m[0]) & (z <= band_m[1])
+    return occupied[in_band], centres_world[in_band]
+
+
 @dataclass(frozen=True)
 class Observation:
     """In-band obstacles of one frame and the geometry needed to clear free space.
@@ -64,15 +86,11 @@ class Observation:
         """
         level = occupancy.max_level if level is None else level
         world_T_cam = np.asarray(world_T_cam, dtype=np.float64)
-        occupied = np.argwhere(occupancy.binary(level, cfg.occupancy_threshold))
-        centres_cam = occupancy.spec.indices_to_points(occupied, level)
-        R, t = world_T_cam[:3, :3], world_T_cam[:3, 3]
-        centres_world = centres_cam @ R.T + t
-        z = centres_world[:, 2]
-        in_band = (z >= cfg.obstacle_min_height_m) & (z <= cfg.obstacle_max_height_m)
-        return cls(obstacles_world=centres_world[in_band], voxel_size_m=occupancy.spec.level_voxel_size_m(level),
-                   cam_axes_world=R.copy(), cam_origin_world=t.copy(), camera=camera, spec=occupancy.spec,
-                   level=level, band_m=(cfg.obstacle_min_height_m, cfg.obstacle_max_height_m))
+        band = (cfg.obstacle_min_height_m, cfg.obstacle_max_height_m)
+        _, centres_world = in_band_voxels(occupancy, level, world_T_cam, band, cfg.occupancy_threshold)
+        return cls(obstacles_world=centres_world, voxel_size_m=occupancy.spec.level_voxel_size_m(level),
+                   cam_axes_world=world_T_cam[:3, :3].copy(), cam_origin_world=world_T_cam[:3, 3].copy(),
+                   camera=camera, spec=occupancy.spec, level=level, band_m=band)
 
     @property
     def camera_xy(self) -> np.ndarray:

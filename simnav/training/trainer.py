@@ -65,6 +65,7 @@ from simnav.training.data import (
     subset_indices,
 )
 from simnav.training.loss import LossOutput, octree_iou_loss, plane_loss, plane_targets
+from simnav.training.modes import evaluating, set_training_mode
 from simnav.training.plots import plot_training_curves
 from simnav.training.state import (
     camera_dict,
@@ -76,7 +77,7 @@ from simnav.training.state import (
     set_rng_state,
     stored_model_config,
 )
-from simnav.training.volume_cache import CACHE_DIR, FRONT_END_MODULES, build_volume_cache, front_end_parameters
+from simnav.training.volume_cache import CACHE_DIR, build_volume_cache, front_end_parameters
 from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec
 
 log = logging.getLogger(__name__)
@@ -201,8 +202,7 @@ def validate(model: StereoVoxelNet, dataset: torch.utils.data.Dataset, indices: 
         The result, or None when `should_stop()` turned true in between (the run is being stopped).
     """
     t0 = time.perf_counter()
-    was_training, mode = model.training, model.decoder_mode
-    model.eval()
+    mode = model.decoder_mode
     model.set_decoder_mode(cfg.val_decoder)
     loader = DataLoader(Subset(dataset, list(indices)), batch_size=cfg.val_batch_size, shuffle=False, num_workers=0)
     n_levels = NUM_LEVELS
@@ -214,7 +214,7 @@ def validate(model: StereoVoxelNet, dataset: torch.utils.data.Dataset, indices: 
     gt_empty = [0] * n_levels
     loss_sum, batches, samples = 0.0, 0, 0
     try:
-        with torch.inference_mode():
+        with evaluating(model), torch.inference_mode():
             for batch in loader:
                 if should_stop():
                     return None
@@ -237,7 +237,6 @@ def validate(model: StereoVoxelNet, dataset: torch.utils.data.Dataset, indices: 
                     samples += 1
     finally:
         model.set_decoder_mode(mode)
-        model.train(was_training)
     return ValResult(step, epoch, kind, samples, loss_sum / max(batches, 1),
                      tuple(s / max(samples, 1) for s in iou_sum),
                      tuple(s / c if c else math.nan for s, c in zip(cd_sum, cd_count, strict=True)),
@@ -338,20 +337,6 @@ def _csv_text(columns: list[str], rows: list[dict[str, Any]]) -> str:
     writer.writeheader()
     writer.writerows(rows)
     return buffer.getvalue()
-
-
-def set_training_mode(model: StereoVoxelNet, cfg: TrainingConfig) -> None:
-    """Train mode, except the front end's BatchNorm layers with `cfg.freeze_front_end_norm` (eval mode).
-
-    In eval mode a BatchNorm normalises with its running statistics and does not update them, so a front end
-    trained on large, varied batches keeps its statistics when a run fine-tunes it four samples at a time.
-    """
-    model.train()
-    if cfg.freeze_front_end_norm:
-        for name in FRONT_END_MODULES:
-            for module in getattr(model, name).modules():
-                if isinstance(module, torch.nn.modules.batchnorm._BatchNorm):
-                    module.eval()
 
 
 def resolve_device(choice: str) -> torch.device:
@@ -496,7 +481,7 @@ def _train_loop(cfg: TrainingConfig, model_cfg: StereoVoxelNetConfig, model_pres
     model.set_decoder_mode(cfg.decoder)
     model.decoder.union_with_predictions = cfg.train_masks == "union"
     model.to(device)
-    set_training_mode(model, cfg)
+    set_training_mode(model, cfg.freeze_front_end_norm)
     if cfg.freeze_front_end:
         for p in front_end_parameters(model):
             p.requires_grad_(False)
@@ -573,7 +558,6 @@ def _train_loop(cfg: TrainingConfig, model_cfg: StereoVoxelNetConfig, model_pres
         if val_set is None or not indices:
             return
         result = validate(model, val_set, indices, cfg, device, grid, step, epoch, kind, stop)
-        set_training_mode(model, cfg)  # validate restores plain train mode
         if result is None:
             return
         last_val = result

@@ -34,12 +34,12 @@ from simnav.data.dataset import SimStereoDataset
 from simnav.io import atomic_write_bytes
 from simnav.perception.stereovoxelnet import StereoVoxelNet
 from simnav.training.data import JoinedDataset
+from simnav.training.modes import FRONT_END_MODULES, evaluating
 from simnav.voxels import NUM_LEVELS
 
 log = logging.getLogger(__name__)
 
 CACHE_DIR = "volume_cache"
-FRONT_END_MODULES = ("features", "reduction", "cost_volume")
 _FORMAT = "simnav-volume-cache/1"
 # The json (with every id) is rewritten after this many rows, not after every batch.
 _ROWS_PER_RECORD = 256
@@ -128,30 +128,26 @@ def build_volume_cache(model: StereoVoxelNet, dataset: SimStereoDataset | Joined
                         num_workers=num_workers)
     from tqdm import tqdm
 
-    was_training = model.training
-    model.eval()
-    try:
-        with torch.inference_mode(), tqdm(total=len(ids), initial=done, unit="sample", disable=not progress,
-                                          desc=f"cost volumes ({split})", dynamic_ncols=True) as bar:
-            for batch in loader:
-                if list(batch["id"]) != list(ids[done:done + len(batch["id"])]):
-                    raise DatasetError(f"volume cache {split}: the dataset served samples other than its ids (a bad "
-                                       "sample was skipped); fix or regenerate it (on_error=raise names the file)")
-                volume = model.front_end(batch["left"].to(device), batch["right"].to(device))
-                n = volume.shape[0]
-                volumes[done:done + n] = volume.float().cpu().numpy().astype(np.float16)
-                flat = [g.numpy().reshape(n, -1) > 0.5 for g in batch["voxel_grid"]]
-                grids[done:done + n] = np.packbits(np.concatenate(flat, axis=1), axis=1)
-                done += n
-                bar.update(n)
-                if done - int(meta["rows_done"]) >= _ROWS_PER_RECORD or done == len(ids):
-                    # Flushed before the json says so: a kill never leaves recorded rows unwritten.
-                    volumes.flush()
-                    grids.flush()
-                    meta["rows_done"] = done
-                    _write_meta(meta_path, meta)
-    finally:
-        model.train(was_training)
+    bar = tqdm(total=len(ids), initial=done, unit="sample", disable=not progress, desc=f"cost volumes ({split})",
+               dynamic_ncols=True)
+    with evaluating(model), torch.inference_mode(), bar:
+        for batch in loader:
+            if list(batch["id"]) != list(ids[done:done + len(batch["id"])]):
+                raise DatasetError(f"volume cache {split}: the dataset served samples other than its ids (a bad "
+                                   "sample was skipped); fix or regenerate it (on_error=raise names the file)")
+            volume = model.front_end(batch["left"].to(device), batch["right"].to(device))
+            n = volume.shape[0]
+            volumes[done:done + n] = volume.float().cpu().numpy().astype(np.float16)
+            flat = [g.numpy().reshape(n, -1) > 0.5 for g in batch["voxel_grid"]]
+            grids[done:done + n] = np.packbits(np.concatenate(flat, axis=1), axis=1)
+            done += n
+            bar.update(n)
+            if done - int(meta["rows_done"]) >= _ROWS_PER_RECORD or done == len(ids):
+                # Flushed before the json says so: a kill never leaves recorded rows unwritten.
+                volumes.flush()
+                grids.flush()
+                meta["rows_done"] = done
+                _write_meta(meta_path, meta)
     del volumes, grids
     return CachedVolumeDataset(folder, split, meta)
 

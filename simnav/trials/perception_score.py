@@ -23,6 +23,7 @@ import numpy as np
 from scipy.ndimage import binary_dilation
 
 from simnav.config import CostmapConfig, TrialConfig
+from simnav.mapping.observation import in_band_voxels
 from simnav.perception.metrics import smoothed_iou
 from simnav.sim.occupancy import visible_occupancy
 from simnav.types import StereoFrame
@@ -58,12 +59,11 @@ def band_columns(pyramid: OccupancyPyramid, level: int, world_T_cam: np.ndarray,
     Returns:
         (n, n) bool indexed [ix, iz], n = the level's voxels per axis.
     """
-    occupied = np.argwhere(pyramid.binary(level, threshold))
-    centres = pyramid.spec.indices_to_points(occupied, level) @ world_T_cam[:3, :3].T + world_T_cam[:3, 3]
-    in_band = (centres[:, 2] >= costmap.obstacle_min_height_m) & (centres[:, 2] <= costmap.obstacle_max_height_m)
+    band = (costmap.obstacle_min_height_m, costmap.obstacle_max_height_m)
+    indices, _ = in_band_voxels(pyramid, level, world_T_cam, band, threshold)
     n = pyramid.spec.level_size(level)
     columns = np.zeros((n, n), dtype=bool)
-    columns[occupied[in_band, 0], occupied[in_band, 2]] = True
+    columns[indices[:, 0], indices[:, 2]] = True
     return columns
 
 
