@@ -45,6 +45,15 @@ class TrainingConfig:
     grad_clip_norm: float = spec(0.0, ge=0.0, doc="clip the gradient norm to this (0 = off)")
     level_weights: tuple[float, float, float, float] = spec(PAPER_LEVEL_WEIGHTS,
                                                             doc="loss weight per level, coarse to fine")
+    iou_reduction: str = spec("batch", choices=("batch", "sample"),
+                              doc="soft IoU per level summed over the whole batch (batch, the paper's) or computed "
+                                  "per sample and averaged (sample: a frame with few obstacles counts fully)")
+    band_weight: float = spec(1.0, ge=1.0, le=100.0,
+                              doc="loss weight of the voxel rows in the costmap's height band (band_y_min_m .. "
+                                  "band_y_max_m), 1 for the rest")
+    band_y_min_m: float = spec(-0.15, doc="top of the height band in camera y (m, y down): the default costmap "
+                                          "band 0.05-0.45 m above the ground under the default 0.30 m camera")
+    band_y_max_m: float = spec(0.25, doc="bottom of the height band in camera y (m)")
     plane_loss_weight: float = spec(0.0, ge=0.0, le=100.0,
                                     doc="weight of the auxiliary cost-volume loss (cross-entropy of the planes "
                                         "against the stored disparity; 0 = off, the paper's recipe)")
@@ -88,6 +97,8 @@ class TrainingConfig:
             raise ValueError(f"level_weights must be >= 0 with a positive sum, got {list(self.level_weights)}")
         if list(self.lr_milestones) != sorted(self.lr_milestones) or any(m <= 0 for m in self.lr_milestones):
             raise ValueError(f"lr_milestones must be increasing positive steps, got {list(self.lr_milestones)}")
+        if self.band_y_max_m <= self.band_y_min_m:
+            raise ValueError(f"band_y_max_m ({self.band_y_max_m}) must exceed band_y_min_m ({self.band_y_min_m})")
         if self.freeze_front_end and self.plane_loss_weight > 0:
             raise ValueError("plane_loss_weight trains the front end, which freeze_front_end keeps fixed; set "
                              "plane_loss_weight=0 or freeze_front_end=false")

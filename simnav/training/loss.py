@@ -5,6 +5,12 @@
 summed over the whole batch tensor (not averaged per sample), with +1 smoothing so an empty prediction of an
 empty scene costs nothing. With the sparse decoder, probabilities outside the active sites are exactly 0, so the
 dense formula equals upstream's `sparse_loss` over the stored entries.
+
+Two options that make the loss match what the robot needs (`TrainingConfig.iou_reduction`, `band_weight`):
+- per sample: IoU_l is computed for each sample and averaged, so a frame with few obstacles counts as much as a
+  cluttered one (summed over the batch, a few near voxels drown in a wall's hundreds);
+- voxel weights: every sum is weighted, w = band_weight for the voxel rows in the costmap's height band (what the
+  robot can hit), 1 elsewhere.
 """
 
 from __future__ import annotations
@@ -15,20 +21,53 @@ from dataclasses import dataclass
 import torch
 
 from simnav.training.config import PAPER_LEVEL_WEIGHTS
+from simnav.voxels import NUM_LEVELS, VoxelGridSpec
 
 
-def soft_iou(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+def soft_iou(pred: torch.Tensor, target: torch.Tensor, per_sample: bool = False,
+             weight: torch.Tensor | None = None) -> torch.Tensor:
     """Smoothed soft IoU of a probability tensor and a 0/1 target of the same shape (any shape, e.g. (B, g, g, g)).
 
+    Args:
+        pred: probabilities.
+        target: 0/1 ground truth of the same shape.
+        per_sample: one IoU per element of the first axis, then their mean (else one IoU over every element).
+        weight: optional voxel weights broadcastable to `pred` (e.g. (1, 1, g, 1) per row).
+
     Returns:
-        A scalar tensor in (0, 1], differentiable in `pred`; the sums run over every element, batch included.
+        A scalar tensor in (0, 1], differentiable in `pred`.
     """
     if pred.shape != target.shape:
         raise ValueError(f"prediction {tuple(pred.shape)} and target {tuple(target.shape)} differ in shape")
     target = target.to(pred.dtype)
-    inter = (pred * target).sum()
-    union = (pred + target - pred * target).sum()
-    return (inter + 1.0) / (union + 1.0)
+    inter = pred * target
+    union = pred + target - inter
+    if weight is not None:
+        inter, union = inter * weight, union * weight
+    if per_sample:
+        dims = tuple(range(1, pred.dim()))
+        return ((inter.sum(dims) + 1.0) / (union.sum(dims) + 1.0)).mean()
+    return (inter.sum() + 1.0) / (union.sum() + 1.0)
+
+
+def band_weights(grid: VoxelGridSpec, y_min_m: float, y_max_m: float, band_weight: float
+                 ) -> tuple[torch.Tensor, ...]:
+    """Per level, (1, 1, g, 1) voxel weights: `band_weight` for the rows whose y-range overlaps [y_min, y_max).
+
+    Args:
+        grid: the finest grid (camera optical frame; y down, so the band lies near the bottom rows).
+        y_min_m: top of the band in camera y (m).
+        y_max_m: bottom of the band in camera y (m).
+        band_weight: weight of the band's rows; 1 elsewhere.
+    """
+    out = []
+    for level in range(1, NUM_LEVELS + 1):
+        g = grid.level_size(level)
+        s = grid.level_voxel_size_m(level)
+        top = grid.y_min_m + s * torch.arange(g, dtype=torch.float64)
+        in_band = (top < y_max_m) & (top + s > y_min_m)
+        out.append(torch.where(in_band, band_weight, 1.0).float().reshape(1, 1, g, 1))
+    return tuple(out)
 
 
 @dataclass
@@ -49,7 +88,8 @@ class LossOutput:
 
 
 def octree_iou_loss(probabilities: Sequence[torch.Tensor], targets: Sequence[torch.Tensor],
-                    weights: Sequence[float] = PAPER_LEVEL_WEIGHTS) -> LossOutput:
+                    weights: Sequence[float] = PAPER_LEVEL_WEIGHTS, per_sample: bool = False,
+                    voxel_weights: Sequence[torch.Tensor] | None = None) -> LossOutput:
     """Weighted soft-IoU loss over the decoded levels.
 
     Args:
@@ -57,6 +97,8 @@ def octree_iou_loss(probabilities: Sequence[torch.Tensor], targets: Sequence[tor
         targets: ground truth per level, (B, g, g, g) 0/1 (at least as many levels as `probabilities`).
         weights: loss weight per level (at least as many as `probabilities`); not renormalised, so a run decoding
             fewer levels has a smaller loss scale.
+        per_sample: IoU per sample, averaged over the batch (else summed over the batch, the paper's).
+        voxel_weights: per level, voxel weights broadcastable to (B, g, g, g) (`band_weights`), or None.
 
     Returns:
         LossOutput with the total and the per-level losses and IoUs.
@@ -64,7 +106,9 @@ def octree_iou_loss(probabilities: Sequence[torch.Tensor], targets: Sequence[tor
     if len(probabilities) > min(len(targets), len(weights)):
         raise ValueError(f"{len(probabilities)} predicted levels but {len(targets)} targets and "
                          f"{len(weights)} weights")
-    ious = [soft_iou(p, t) for p, t in zip(probabilities, targets, strict=False)]
+    vw = list(voxel_weights) if voxel_weights is not None else [None] * len(probabilities)
+    ious = [soft_iou(p, t, per_sample, None if w is None else w.to(p.device))
+            for p, t, w in zip(probabilities, targets, vw, strict=False)]
     zero = torch.zeros((), device=probabilities[0].device)
     total = sum((w * (1.0 - iou) for w, iou in zip(weights, ious, strict=False)), zero)
     detached = [float(iou.detach()) for iou in ious]

@@ -64,7 +64,7 @@ from simnav.training.data import (
     open_split,
     subset_indices,
 )
-from simnav.training.loss import LossOutput, octree_iou_loss, plane_loss, plane_targets
+from simnav.training.loss import LossOutput, band_weights, octree_iou_loss, plane_loss, plane_targets
 from simnav.training.modes import evaluating, set_training_mode
 from simnav.training.plots import plot_training_curves
 from simnav.training.state import (
@@ -99,7 +99,8 @@ VAL_COLUMNS = ("step", "epoch", "kind", "samples", "loss", *(f"iou_l{lv}" for lv
 
 def train_step(model: StereoVoxelNet, optimizer: torch.optim.Optimizer, batch: dict[str, Any],
                weights: Sequence[float], device: torch.device, grad_clip_norm: float = 0.0,
-               plane_weight: float = 0.0) -> LossOutput:
+               plane_weight: float = 0.0, per_sample: bool = False,
+               voxel_weights: Sequence[torch.Tensor] | None = None) -> LossOutput:
     """One optimizer update on one batch.
 
     Args:
@@ -114,6 +115,8 @@ def train_step(model: StereoVoxelNet, optimizer: torch.optim.Optimizer, batch: d
         grad_clip_norm: clip the global gradient norm to this (0 = no clipping).
         plane_weight: weight of the auxiliary cost-volume plane loss (needs "disparity" (B, H, W) px in the
             batch); 0 = the occupancy loss alone.
+        per_sample: IoU per sample, as in `octree_iou_loss` (`loss_options` makes it from a TrainingConfig).
+        voxel_weights: band weights per level, as in `octree_iou_loss`, or None.
 
     Returns:
         The loss of this batch (before the update); `total` includes the plane loss, `plane` holds it alone.
@@ -121,7 +124,7 @@ def train_step(model: StereoVoxelNet, optimizer: torch.optim.Optimizer, batch: d
     grids = [g.to(device, non_blocking=True) for g in batch["voxel_grid"]]
     masks = [g > 0.5 for g in grids[:NUM_LEVELS - 1]] if model.decoder_mode == "sparse" else None
     out = forward_batch(model, batch, device, masks, keep_cost_volume=plane_weight > 0)
-    loss = octree_iou_loss(out.probabilities, grids, weights)
+    loss = octree_iou_loss(out.probabilities, grids, weights, per_sample, voxel_weights)
     if plane_weight > 0:
         if "disparity" not in batch:
             raise ValueError("the plane loss needs the batch's disparity maps (open the dataset with load_depth)")
@@ -146,6 +149,13 @@ def forward_batch(model: StereoVoxelNet, batch: dict[str, Any], device: torch.de
         return model.forward_from_volume(batch["volume"].to(device, non_blocking=True), NUM_LEVELS, masks)
     return model(batch["left"].to(device, non_blocking=True), batch["right"].to(device, non_blocking=True),
                  NUM_LEVELS, masks, keep_cost_volume=keep_cost_volume)
+
+
+def loss_options(cfg: TrainingConfig, grid: VoxelGridSpec) -> dict[str, Any]:
+    """The `octree_iou_loss` keyword arguments of a TrainingConfig: per-sample reduction and band weights."""
+    voxel_weights = (band_weights(grid, cfg.band_y_min_m, cfg.band_y_max_m, cfg.band_weight)
+                     if cfg.band_weight != 1.0 else None)
+    return {"per_sample": cfg.iou_reduction == "sample", "voxel_weights": voxel_weights}
 
 
 @dataclass
@@ -220,7 +230,8 @@ def validate(model: StereoVoxelNet, dataset: torch.utils.data.Dataset, indices: 
                     return None
                 out = forward_batch(model, batch, device)
                 grids = [g.to(device) for g in batch["voxel_grid"]]
-                loss_sum += float(octree_iou_loss(out.probabilities, grids, cfg.level_weights).total)
+                loss_sum += float(octree_iou_loss(out.probabilities, grids, cfg.level_weights,
+                                                  **loss_options(cfg, grid)).total)
                 batches += 1
                 for b in range(len(batch["id"])):
                     pred = OccupancyPyramid(grid, tuple(p[b].float().cpu().numpy() for p in out.probabilities))
@@ -403,6 +414,14 @@ def train(data_dir: Path | str | Sequence[Path | str], model_preset: str, out_di
         raise ConfigError(f"model preset {model_preset}: the straight decoder has no octree levels to train with "
                           "the level-weighted loss; use a dense or sparse preset")
     payload: dict[str, Any] | None = None
+    if model_cfg.architecture == "lifted" and cfg is not None:
+        for name in ("freeze_front_end", "freeze_front_end_norm"):
+            if getattr(cfg, name):
+                raise ConfigError(f"{name}: the lifted architecture has no cost-volume front end to freeze; "
+                                  f"set {name}=false")
+        if cfg.plane_loss_weight > 0:
+            raise ConfigError("plane_loss_weight: the lifted architecture has no cost volume; set "
+                              "plane_loss_weight=0")
     if resume is not None:
         payload = load_training_state(resume)
         stored = stored_model_config(payload, resume)
@@ -583,6 +602,7 @@ def _train_loop(cfg: TrainingConfig, model_cfg: StereoVoxelNetConfig, model_pres
     stop = _StopFlag()
     bar = tqdm(total=total_steps, initial=min(step, total_steps), unit="step", disable=not cfg.progress,
                desc="train", dynamic_ncols=True)
+    options = loss_options(cfg, model_cfg.grid())
     with stop.installed(), bar:
         while epoch < cfg.epochs and not (cfg.max_steps and step >= cfg.max_steps) and not stop():
             sampler = EpochBatchSampler(len(train_set), cfg.batch_size, cfg.seed, epoch, batch_in_epoch)
@@ -591,7 +611,7 @@ def _train_loop(cfg: TrainingConfig, model_cfg: StereoVoxelNetConfig, model_pres
             t_prev = time.perf_counter()
             for batch in loader:
                 loss = train_step(model, optimizer, batch, cfg.level_weights, device, cfg.grad_clip_norm,
-                                  cfg.plane_loss_weight)
+                                  cfg.plane_loss_weight, **options)
                 loss_value = float(loss.total.detach())
                 lr = optimizer.param_groups[0]["lr"]
                 scheduler.step()

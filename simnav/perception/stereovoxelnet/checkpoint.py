@@ -22,15 +22,16 @@ import torch
 from simnav.config import replace, to_dict
 from simnav.errors import ConfigError, SimnavError
 from simnav.perception.stereovoxelnet.model_config import StereoVoxelNetConfig
-from simnav.perception.stereovoxelnet.network import StereoVoxelNet
+from simnav.perception.stereovoxelnet.network import Network, network_class
 from simnav.types import CameraModel
 
 FORMAT = "simnav-stereovoxelnet/1"
 
 # Fields that fix the weights' meaning: input size, camera geometry of the cost volume, ROI, planes, widths.
-_GEOMETRY_FIELDS = ("input_height_px", "input_width_px", "fx_px", "baseline_m", "n_voxels", "voxel_size_m",
-                    "x_min_m", "y_min_m", "z_min_m", "alpha", "max_disparity_px", "drop_smallest", "cost_volume",
-                    "latent", "encoder_norm")
+_GEOMETRY_FIELDS = ("architecture", "input_height_px", "input_width_px", "fx_px", "fy_px", "cx_px", "cy_px",
+                    "baseline_m", "n_voxels", "voxel_size_m", "x_min_m", "y_min_m", "z_min_m", "alpha",
+                    "max_disparity_px", "drop_smallest", "cost_volume", "latent", "encoder_norm", "lift_samples",
+                    "lift_groups")
 # Camera fields the network depends on (near/far are renderer clip planes).
 _CAMERA_FIELDS = ("width_px", "height_px", "fx_px", "fy_px", "cx_px", "cy_px", "baseline_m")
 
@@ -51,14 +52,14 @@ class Checkpoint:
         path: where it was read from.
     """
 
-    model: StereoVoxelNet
+    model: Network
     config: StereoVoxelNetConfig
     camera: CameraModel
     extra: dict[str, Any] = field(default_factory=dict)
     path: Path | None = None
 
 
-def save_checkpoint(path: Path | str, model: StereoVoxelNet, config: StereoVoxelNetConfig, camera: CameraModel,
+def save_checkpoint(path: Path | str, model: Network, config: StereoVoxelNetConfig, camera: CameraModel,
                     extra: dict[str, Any] | None = None) -> Path:
     """Write model weights, model config and camera atomically (temporary file in the same folder, then rename).
 
@@ -148,7 +149,7 @@ def load_checkpoint(path: Path | str, expected_camera: CameraModel | None = None
                                   f"{expected_config.decoder}")
         config = dataclasses.replace(stored, decoder=expected_config.decoder, threshold=expected_config.threshold,
                                      channels_last=expected_config.channels_last)
-    model = StereoVoxelNet(config)
+    model = network_class(config)(config)
     try:
         model.load_state_dict(payload["state_dict"])
     except RuntimeError as exc:

@@ -57,7 +57,7 @@ class UpBlock(nn.Module):
         return F.relu(self.conv_bn(self.conv(x)))
 
 
-def _sparse_bn_relu(x: torch.Tensor, bn: nn.modules.batchnorm._BatchNorm) -> torch.Tensor:
+def sparse_bn_relu(x: torch.Tensor, bn: nn.modules.batchnorm._BatchNorm) -> torch.Tensor:
     """BN + ReLU on (N, C) active-site features; statistics over the active sites in training.
 
     A single active site has no batch variance: it is then normalised with the running statistics.
@@ -68,15 +68,41 @@ def _sparse_bn_relu(x: torch.Tensor, bn: nn.modules.batchnorm._BatchNorm) -> tor
 
 
 def _masked_bn_relu(x: torch.Tensor, bn: nn.modules.batchnorm._BatchNorm, mask: torch.Tensor) -> torch.Tensor:
-    """Dense reference of `_sparse_bn_relu`: (B, C, g, g, g) -> same, 0 outside `mask` (B, g, g, g)."""
+    """Dense reference of `sparse_bn_relu`: (B, C, g, g, g) -> same, 0 outside `mask` (B, g, g, g)."""
     sites = mask.nonzero()
     active = x.permute(0, 2, 3, 4, 1)[sites[:, 0], sites[:, 1], sites[:, 2], sites[:, 3]]
-    return SparseVoxels(sites, _sparse_bn_relu(active, bn), x.shape[0], x.shape[-1]).to_dense()
+    return SparseVoxels(sites, sparse_bn_relu(active, bn), x.shape[0], x.shape[-1]).to_dense()
 
 
-def _children(mask: torch.Tensor) -> torch.Tensor:
+def children_mask(mask: torch.Tensor) -> torch.Tensor:
     """(B, g, g, g) bool -> (B, 2g, 2g, 2g): every child of a true voxel is true."""
     return mask.repeat_interleave(2, 1).repeat_interleave(2, 2).repeat_interleave(2, 3)
+
+
+def gate_mask(p: torch.Tensor, level: int, masks: Sequence[torch.Tensor] | None, threshold: float,
+              union_with_predictions: bool) -> torch.Tensor:
+    """Which voxels of `level` open their children at the next level.
+
+    Args:
+        p: (B, g, g, g) probabilities of `level`.
+        level: 1-based level of `p`.
+        masks: ground-truth masks of levels 1.. (teacher forcing), or None for the model's own predictions.
+        threshold: probability counted as occupied.
+        union_with_predictions: with masks, also open the voxels the model itself calls occupied.
+
+    Returns:
+        (B, g, g, g) bool, detached.
+    """
+    if masks is None:
+        return (p >= threshold).detach()
+    if len(masks) < level:
+        raise ValueError(f"masks must cover levels 1..max_level-1; got {len(masks)}")
+    mask = masks[level - 1].to(device=p.device, dtype=torch.bool)
+    if mask.shape != p.shape:
+        raise ValueError(f"mask of level {level} has shape {tuple(mask.shape)}, expected {tuple(p.shape)}")
+    if union_with_predictions:
+        mask = mask | (p >= threshold).detach()
+    return mask
 
 
 class OctreeDecoder(nn.Module):
@@ -168,16 +194,7 @@ class OctreeDecoder(nn.Module):
         return self._sparse_levels(x, p, max_level, masks, sink, stage_ms)
 
     def _level_mask(self, p: torch.Tensor, level: int, masks: Sequence[torch.Tensor] | None) -> torch.Tensor:
-        if masks is None:
-            return (p >= self.threshold).detach()
-        if len(masks) < level:
-            raise ValueError(f"masks must cover levels 1..max_level-1; got {len(masks)}")
-        mask = masks[level - 1].to(device=p.device, dtype=torch.bool)
-        if mask.shape != p.shape:
-            raise ValueError(f"mask of level {level} has shape {tuple(mask.shape)}, expected {tuple(p.shape)}")
-        if self.union_with_predictions:
-            mask = mask | (p >= self.threshold).detach()
-        return mask
+        return gate_mask(p, level, masks, self.threshold, self.union_with_predictions)
 
     def _sparse_levels(self, x: torch.Tensor, p: torch.Tensor, max_level: int,
                        masks: Sequence[torch.Tensor] | None, sink: MacSink, stage_ms: dict[str, float]
@@ -197,8 +214,8 @@ class OctreeDecoder(nn.Module):
                 if level < 4:
                     block = self.blocks[level - 1]
                     up = upconv_children(sv, block.up.weight, sink=sink)
-                    up.features = _sparse_bn_relu(up.features, block.up_bn)
-                    feats = _sparse_bn_relu(submanifold_conv3(up, block.conv.weight, sink=sink), block.conv_bn)
+                    up.features = sparse_bn_relu(up.features, block.up_bn)
+                    feats = sparse_bn_relu(submanifold_conv3(up, block.conv.weight, sink=sink), block.conv_bn)
                     head = self.heads[level - 1].weight.reshape(1, -1)
                     logits = feats @ head.t()
                     sink.add(linear_macs(feats.shape[0], head.shape[1], 1))
@@ -240,7 +257,7 @@ class OctreeDecoder(nn.Module):
         probs = [p]
         mask = self._level_mask(p, 1, masks)
         for level in range(2, max_level + 1):
-            area = _children(mask)
+            area = children_mask(mask)
             xin = x * mask.unsqueeze(1).to(x.dtype)
             if level < 4:
                 block = self.blocks[level - 1]

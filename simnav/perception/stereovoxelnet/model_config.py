@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Protocol
 
 from simnav.config import load_config, spec
+from simnav.perception.stereovoxelnet.lifting import PinholeRig
 from simnav.resources import preset_path
 from simnav.voxels import VoxelGridSpec
 
@@ -42,9 +43,16 @@ class StereoVoxelNetConfig:
     camera's optical frame exactly as `simnav.voxels.VoxelGridSpec` (x right, y down, z forward).
     """
 
+    architecture: str = spec("paper", choices=("paper", "lifted"),
+                             doc="paper = the published network (cost volume planes, 2D encoder, latent, octree "
+                                 "decoder); lifted = simnav's geometric lifting (voxel centres projected into both "
+                                 "feature maps, learned matching and 3D heads: stereovoxelnet.lifted)")
     input_height_px: int = spec(400, ge=32, le=2048, doc="network input height (px); divisible by 4")
     input_width_px: int = spec(880, ge=32, le=4096, doc="network input width (px); divisible by 4")
     fx_px: float = spec(1003.556, gt=0.0, doc="focal length along u of the (resized) input images (px)")
+    fy_px: float | None = spec(None, doc="focal length along v of the input images (px); None = fx_px")
+    cx_px: float | None = spec(None, doc="principal point u of the input images (px); None = (width - 1) / 2")
+    cy_px: float | None = spec(None, doc="principal point v of the input images (px); None = (height - 1) / 2")
     baseline_m: float = spec(0.54, gt=0.0, le=2.0, doc="stereo baseline (m)")
     n_voxels: int = spec(64, choices=(64,), doc="voxels per side at the finest level (the decoder makes 64^3)")
     voxel_size_m: float = spec(0.5, gt=0.0, le=5.0, doc="finest voxel edge (m)")
@@ -64,11 +72,18 @@ class StereoVoxelNetConfig:
     encoder_norm: str = spec("none", choices=("none", "batch"),
                              doc="none = upstream encoder; batch = BatchNorm after its convs and first two linears")
     channels_last: bool = spec(True, doc="run the 2D layers in channels_last memory format (3-4x faster on CPU)")
+    lift_samples: int = spec(5, ge=1, le=16, doc="lifted: depth samples per voxel, near face to far face")
+    lift_groups: int = spec(8, choices=(1, 2, 4, 8, 16), doc="lifted: group-wise correlation groups")
 
     def __post_init__(self) -> None:
         for name in ("input_height_px", "input_width_px"):
             if getattr(self, name) % FEATURE_STRIDE:
                 raise ValueError(f"{name} must be divisible by {FEATURE_STRIDE}, got {getattr(self, name)}")
+        if self.architecture == "lifted":
+            if self.decoder == "straight":
+                raise ValueError("the lifted architecture decodes the octree level by level; use decoder sparse "
+                                 "or dense, not straight")
+            return
         # The encoder's three strided convs need at least one output row and column.
         if min(encoder_grid(self.feature_height, self.feature_width)) < 1:
             raise ValueError(f"input {self.input_height_px}x{self.input_width_px} px is too small for the encoder "
@@ -89,6 +104,13 @@ class StereoVoxelNetConfig:
         """Far bound of the ROI (m, exclusive)."""
         return self.z_min_m + self.n_voxels * self.voxel_size_m
 
+    def rig(self) -> PinholeRig:
+        """The camera at the network input size (principal point at the image centre unless given)."""
+        return PinholeRig(self.input_width_px, self.input_height_px, self.fx_px,
+                          self.fx_px if self.fy_px is None else self.fy_px,
+                          (self.input_width_px - 1) / 2 if self.cx_px is None else self.cx_px,
+                          (self.input_height_px - 1) / 2 if self.cy_px is None else self.cy_px, self.baseline_m)
+
     def grid(self) -> VoxelGridSpec:
         """The finest voxel grid this model predicts (camera optical frame)."""
         return VoxelGridSpec(self.n_voxels, self.voxel_size_m, self.x_min_m, self.y_min_m, self.z_min_m)
@@ -98,6 +120,9 @@ class _Rig(Protocol):
     width_px: int
     height_px: int
     fx_px: float
+    fy_px: float
+    cx_px: float
+    cy_px: float
     baseline_m: float
 
 
@@ -109,7 +134,7 @@ def input_scale(config: StereoVoxelNetConfig, camera: _Rig) -> tuple[int, list[s
 
     Args:
         config: the network's input size, focal length and baseline.
-        camera: the rig (a CameraModel or anything with width_px, height_px, fx_px, baseline_m).
+        camera: the rig (a CameraModel or anything with its size, intrinsics and baseline).
 
     Returns:
         (k, problems): k >= 1, and one phrase per mismatch (empty when the camera fits), "camera vs network".
@@ -123,6 +148,13 @@ def input_scale(config: StereoVoxelNetConfig, camera: _Rig) -> tuple[int, list[s
         problems.append(f"fx {camera.fx_px:g} px / {k} vs {config.fx_px:g} px")
     if not math.isclose(camera.baseline_m, config.baseline_m, rel_tol=1e-6):
         problems.append(f"baseline {camera.baseline_m:g} vs {config.baseline_m:g} m")
+    if config.architecture == "lifted":
+        # The lifted network projects voxels with the whole pinhole model; the paper's uses fx and b alone.
+        rig = config.rig()
+        scaled = {"fy": camera.fy_px / k, "cx": (camera.cx_px + 0.5) / k - 0.5, "cy": (camera.cy_px + 0.5) / k - 0.5}
+        wanted = {"fy": rig.fy_px, "cx": rig.cx_px, "cy": rig.cy_px}
+        problems += [f"{name} {scaled[name]:g} px vs {wanted[name]:g} px" for name in scaled
+                     if not math.isclose(scaled[name], wanted[name], rel_tol=1e-6, abs_tol=1e-6)]
     return k, problems
 
 

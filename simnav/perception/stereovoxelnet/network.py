@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -24,53 +23,16 @@ from simnav.perception.stereovoxelnet.cost_volume import InterlaceCostVolume
 from simnav.perception.stereovoxelnet.decoder import OctreeDecoder
 from simnav.perception.stereovoxelnet.disparities import plane_disparities
 from simnav.perception.stereovoxelnet.encoder import Encoder
+from simnav.perception.stereovoxelnet.lifted import LiftedStereoNet
 from simnav.perception.stereovoxelnet.macs import MacHooks, MacSink
 from simnav.perception.stereovoxelnet.model_config import StereoVoxelNetConfig
-from simnav.voxels import OccupancyPyramid, VoxelGridSpec
+from simnav.perception.stereovoxelnet.output import NetworkOutput
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
 #: Stage names in execution order (decoder levels are "decoder_l1" ... "decoder_l4").
 STAGES = ("features", "cost_volume", "encoder", "decoder_l1", "decoder_l2", "decoder_l3", "decoder_l4")
-
-
-@dataclass
-class NetworkOutput:
-    """What one forward pass produced and what it cost.
-
-    Attributes:
-        probabilities: occupancy probability per decoded level, coarse to fine; level l is (B, g, g, g) with
-            g = 8 * 2**(l-1), indexed [b, ix, iy, iz] (simnav.voxels). Sparse mode: 0 outside the active sites.
-        macs: executed MACs per stage (see `STAGES`; convention in simnav.perception.stereovoxelnet.macs); a
-            stage that did not run is absent, a sparse level with an empty mask has 0.
-        stage_ms: wall time per stage (ms).
-        active_voxels: computed voxels per decoded level, summed over the batch.
-        level: the finest decoded level.
-        cost_volume: (B, P, h, w) matching scores per disparity plane (`plane_disparities` order) at 1/4 of the
-            input size, when the forward pass was asked to keep it (training's plane loss), else None.
-    """
-
-    probabilities: tuple[torch.Tensor, ...]
-    macs: dict[str, int] = field(default_factory=dict)
-    stage_ms: dict[str, float] = field(default_factory=dict)
-    active_voxels: tuple[int, ...] = ()
-    level: int = 0
-    cost_volume: torch.Tensor | None = None
-
-    @property
-    def total_macs(self) -> int:
-        """All executed MACs."""
-        return int(sum(self.macs.values()))
-
-    @property
-    def total_ms(self) -> float:
-        """Sum of the stage times (ms)."""
-        return float(sum(self.stage_ms.values()))
-
-    def pyramid(self, spec: VoxelGridSpec, index: int = 0) -> OccupancyPyramid:
-        """Batch element `index` as an OccupancyPyramid of float32 numpy grids (levels 1..level)."""
-        return OccupancyPyramid(spec, tuple(p[index].detach().float().cpu().numpy() for p in self.probabilities))
 
 
 class StereoVoxelNet(nn.Module):
@@ -260,10 +222,22 @@ def normalize_images(images: np.ndarray | torch.Tensor) -> torch.Tensor:
     return (x - mean) / std
 
 
-def build_model(config: StereoVoxelNetConfig, seed: int | None = 0) -> StereoVoxelNet:
-    """A freshly initialised network; `seed` makes the initial weights reproducible (None: torch's state)."""
+#: Either architecture: both take (left, right, max_level, masks) and return a NetworkOutput.
+Network = StereoVoxelNet | LiftedStereoNet
+
+
+def network_class(config: StereoVoxelNetConfig) -> type[StereoVoxelNet] | type[LiftedStereoNet]:
+    """The module class of `config.architecture` (paper or lifted)."""
+    return LiftedStereoNet if config.architecture == "lifted" else StereoVoxelNet
+
+
+def build_model(config: StereoVoxelNetConfig, seed: int | None = 0) -> Network:
+    """A freshly initialised network of the config's architecture.
+
+    `seed` makes the initial weights reproducible (None: torch's state).
+    """
     if seed is None:
-        return StereoVoxelNet(config)
+        return network_class(config)(config)
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
-        return StereoVoxelNet(config)
+        return network_class(config)(config)

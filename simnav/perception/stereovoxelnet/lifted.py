@@ -1,0 +1,395 @@
+"""The lifted StereoVoxelNet: the geometry is computed, only the matching and the occupancy decision are learned.
+
+simnav's own design (the `lifted` presets), not the paper's. The paper's network maps a perspective cost volume to
+the Cartesian voxel grid through a 2D encoder and a 128-number latent, so the projective geometry, which is known
+exactly, has to be learned. Here each voxel centre is projected into both feature maps with the model's camera,
+and only the matching score and the occupancy decision are learned. The octree stays: coarse to fine levels, a
+sparse decoder that computes only below occupied voxels, and early exit through `max_level`.
+
+    left, right (B, 3, H, W) -> MatchingFeatures (shared) -> half (B, 16, H/2, W/2), quarter (B, 32, H/4, W/4)
+    lifting (32^3, every voxel in view; coordinates fixed per camera and ROI, buffers):
+        quarter maps -> matching_features (8-group correlation x K depth samples, 8 left channels, 3 geometry)
+        -> Linear + BN + ReLU -> E3 (B, 16, 32, 32, 32), 0 outside the field of view
+    level 1 (8^3, dense):   maxpool4(E3) -> 2 x Conv3d k3 (16) -> head -> p1
+    level 2 (16^3, dense):  [maxpool2(E3), up2(x1)] -> 2 x Conv3d k3 (16) -> head -> p2, gated by the children of
+                            occupied level-1 voxels
+    level 3 (32^3, sparse): the children of occupied level-2 voxels: [E3, x2 of the parent] -> 2 submanifold
+                            Conv3d k3 (16) -> head -> p3
+    level 4 (64^3, sparse): the children of occupied level-3 voxels, lifted from the half-resolution maps
+                            (twice the disparity resolution): matching_features -> Linear + BN + ReLU,
+                            [that, x3 of the parent] -> 2 submanifold Conv3d k3 (16) -> head -> p4
+
+Why these choices (each measured or forced by these cores):
+- Features: a 2-stage CNN of about 60k parameters (0.75 GMAC for both images at 448x256). The paper's MobileNet
+  extractor costs about 60 ms for the pair at 448x256 on two cores, more than the whole SGBM pipeline.
+- Correlation at every voxel's own depth span: K = 5 depth samples from the voxel's near face to its far face along
+  the ray through its centre, so a surface inside the voxel peaks at one of them; no plane rounding.
+- The coarse levels pool the 32^3 lifting (a coarse voxel is occupied iff one of its 32^3 children is), so an
+  obstacle inside a 0.8 m voxel is seen wherever it lies, not only at the voxel centre.
+- 3D convolutions run densely only at 8^3 and 16^3; 32^3 and 64^3 run on active sites (gather-GEMM,
+  simnav.perception.stereovoxelnet.sparse_conv).
+
+Grids are indexed [b, ix, iy, iz] in the left camera optical frame (simnav.voxels); frames and units of the
+lifting are in simnav.perception.stereovoxelnet.lifting.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from simnav.perception.stereovoxelnet.blocks import conv_bn, fuse_conv_bn, init_weights
+from simnav.perception.stereovoxelnet.decoder import children_mask, gate_mask, sparse_bn_relu
+from simnav.perception.stereovoxelnet.lifting import (
+    GEOMETRY_CHANNELS,
+    geometry_channels,
+    matching_features,
+    normalized_coords,
+    voxel_rays,
+)
+from simnav.perception.stereovoxelnet.macs import MacHooks, MacSink
+from simnav.perception.stereovoxelnet.model_config import StereoVoxelNetConfig
+from simnav.perception.stereovoxelnet.output import NetworkOutput
+from simnav.perception.stereovoxelnet.sparse_conv import (
+    SparseVoxels,
+    children_sites,
+    neighbour_table,
+    submanifold_conv3,
+)
+from simnav.voxels import NUM_LEVELS
+
+#: Channels of the half- and quarter-resolution matching features.
+HALF_CHANNELS = 16
+QUARTER_CHANNELS = 32
+#: Left-feature channels passed on as appearance.
+LEFT_CHANNELS = 8
+#: Channels of the 3D heads.
+HIDDEN = 16
+#: Initial bias of every occupancy head: sigmoid(-2) = 0.12, near the share of occupied voxels below an occupied
+#: parent. A fresh network then opens few children of its own, so the first training steps stay cheap.
+PRIOR_LOGIT = -2.0
+#: Stage names in execution order.
+LIFTED_STAGES = ("features", "lifting", "decoder_l1", "decoder_l2", "decoder_l3", "decoder_l4")
+
+
+class ResidualBlock2d(nn.Module):
+    """Two 3x3 conv + BN layers with a skip and ReLUs; (B, C, H, W) -> same."""
+
+    def __init__(self, channels: int, dilation: int = 1) -> None:
+        super().__init__()
+        self.conv1 = conv_bn(channels, channels, 3, 1, dilation, dilation)
+        self.conv2 = conv_bn(channels, channels, 3, 1, dilation, dilation)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, C, H, W) -> (B, C, H, W)."""
+        return F.relu(x + self.conv2(F.relu(self.conv1(x))))
+
+
+class MatchingFeatures(nn.Module):
+    """Shared 2D feature extractor: (B, 3, H, W) -> (B, 16, H/2, W/2) and (B, 32, H/4, W/4).
+
+    The last layer of each output is a plain (biased) 1x1 conv: correlation needs signed features.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.stem = nn.Sequential(conv_bn(3, 16, 3, 2, 1), nn.ReLU(inplace=True),
+                                  conv_bn(16, 16, 3, 1, 1), nn.ReLU(inplace=True))
+        self.half_out = nn.Conv2d(16, HALF_CHANNELS, 1)
+        self.down = nn.Sequential(conv_bn(16, QUARTER_CHANNELS, 3, 2, 1), nn.ReLU(inplace=True))
+        self.body = nn.Sequential(ResidualBlock2d(QUARTER_CHANNELS), ResidualBlock2d(QUARTER_CHANNELS, 2))
+        self.quarter_out = nn.Conv2d(QUARTER_CHANNELS, QUARTER_CHANNELS, 1)
+
+    def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(B, 3, H, W) normalised images -> (half, quarter) feature maps."""
+        x = self.stem(images)
+        return self.half_out(x), self.quarter_out(self.body(self.down(x)))
+
+
+def conv3_bn_relu(in_ch: int, out_ch: int) -> nn.Sequential:
+    """Dense 3x3x3 Conv3d (same size) + BN + ReLU."""
+    return nn.Sequential(nn.Conv3d(in_ch, out_ch, 3, padding=1, bias=False), nn.BatchNorm3d(out_ch),
+                         nn.ReLU(inplace=True))
+
+
+class Embedding(nn.Module):
+    """Per-voxel Linear + BN + ReLU: (N, C_in) -> (N, HIDDEN)."""
+
+    def __init__(self, in_ch: int) -> None:
+        super().__init__()
+        self.linear = nn.Linear(in_ch, HIDDEN, bias=False)
+        self.bn = nn.BatchNorm1d(HIDDEN)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(N, C_in) -> (N, HIDDEN)."""
+        return sparse_bn_relu(self.linear(x), self.bn)
+
+
+class SparseLevel(nn.Module):
+    """A pointwise reduction, two submanifold 3x3x3 convs (BN + ReLU each) on active sites, a linear head.
+
+    The reduction to HIDDEN channels comes first because the gather of 27 neighbours per site is the cost of a
+    sparse level (memory and time grow with the gathered width).
+    """
+
+    def __init__(self, in_ch: int) -> None:
+        super().__init__()
+        self.reduce = Embedding(in_ch)
+        # Conv3d modules hold the weights; they are applied by gather-GEMM (their MACs go to the sink directly).
+        self.conv1 = nn.Conv3d(HIDDEN, HIDDEN, 3, bias=False)
+        self.bn1 = nn.BatchNorm1d(HIDDEN)
+        self.conv2 = nn.Conv3d(HIDDEN, HIDDEN, 3, bias=False)
+        self.bn2 = nn.BatchNorm1d(HIDDEN)
+        self.head = nn.Linear(HIDDEN, 1)
+
+    def forward(self, x: SparseVoxels, sink: MacSink) -> tuple[torch.Tensor, torch.Tensor]:
+        """N sites with (N, in_ch) features -> ((N, HIDDEN) features, (N,) logits)."""
+        table = neighbour_table(x.sites, x.batch_size, x.grid_size)
+        x = SparseVoxels(x.sites, self.reduce(x.features), x.batch_size, x.grid_size)
+        h = sparse_bn_relu(submanifold_conv3(x, self.conv1.weight, table, sink), self.bn1)
+        h = sparse_bn_relu(submanifold_conv3(SparseVoxels(x.sites, h, x.batch_size, x.grid_size),
+                                             self.conv2.weight, table, sink), self.bn2)
+        return h, self.head(h)[:, 0]
+
+
+class OctreeGate(nn.Module):
+    """How the octree opens the next level; holds no weights (the trainer sets `union_with_predictions`)."""
+
+    def __init__(self, mode: str, threshold: float) -> None:
+        super().__init__()
+        self.mode = mode
+        self.threshold = threshold
+        self.union_with_predictions = False
+
+    def mask(self, p: torch.Tensor, level: int, masks: Sequence[torch.Tensor] | None) -> torch.Tensor:
+        """(B, g, g, g) bool: the voxels of `level` whose children are computed (all of them when dense)."""
+        if self.mode == "dense":
+            return torch.ones_like(p, dtype=torch.bool)
+        return gate_mask(p, level, masks, self.threshold, self.union_with_predictions)
+
+
+class LiftedStereoNet(nn.Module):
+    """The lifted network for one model config (`architecture: lifted`).
+
+    Args:
+        config: input size, camera (fx, fy, cx, cy, baseline at the input size), ROI, depth samples, groups,
+            decoder mode (sparse: gated by the level above; dense: every voxel in view at every level).
+    """
+
+    def __init__(self, config: StereoVoxelNetConfig) -> None:
+        super().__init__()
+        if config.architecture != "lifted":
+            raise ValueError(f"LiftedStereoNet needs architecture lifted, got {config.architecture}")
+        self.config = config
+        self.features = MatchingFeatures()
+        lifted_in = config.lift_groups * config.lift_samples + LEFT_CHANNELS + GEOMETRY_CHANNELS
+        self.embed3 = Embedding(lifted_in)
+        self.embed4 = Embedding(lifted_in)
+        self.level1 = nn.Sequential(conv3_bn_relu(HIDDEN, HIDDEN), conv3_bn_relu(HIDDEN, HIDDEN))
+        self.head1 = nn.Conv3d(HIDDEN, 1, 1)
+        self.level2 = nn.Sequential(conv3_bn_relu(2 * HIDDEN, HIDDEN), conv3_bn_relu(HIDDEN, HIDDEN))
+        self.head2 = nn.Conv3d(HIDDEN, 1, 1)
+        self.level3 = SparseLevel(2 * HIDDEN)
+        self.level4 = SparseLevel(2 * HIDDEN)
+        self.decoder = OctreeGate(config.decoder, config.threshold)
+        init_weights(self)
+        for head in (self.head1, self.head2, self.level3.head, self.level4.head):
+            nn.init.constant_(head.bias, PRIOR_LOGIT)
+        self._register_projections()
+        if config.channels_last:
+            self._weights_channels_last()
+        self._mac_hooks = MacHooks(self)
+        self.inference_optimized = False
+
+    def _register_projections(self) -> None:
+        """Sampling coordinates of every 32^3 and 64^3 voxel: fixed for a camera and ROI, so computed once."""
+        cfg = self.config
+        grid = cfg.grid()
+        rig = cfg.rig()
+        extent = grid.n_voxels * grid.voxel_size_m
+        for level, stride in ((3, 4), (4, 2)):
+            centres = torch.from_numpy(grid.centres(level)).reshape(-1, 3).float()
+            rays = voxel_rays(centres, grid.level_voxel_size_m(level), rig, cfg.lift_samples)
+            hw = (cfg.input_height_px // stride, cfg.input_width_px // stride)
+            left = normalized_coords(rays.u_px, rays.v_px, stride, hw)
+            right = normalized_coords(rays.u_px[:, None] - rays.disparity_px, rays.v_px[:, None].expand_as(
+                rays.disparity_px), stride, hw)
+            geometry = geometry_channels(centres, rays.in_view, grid.y_min_m, grid.z_min_m, extent)
+            if level == 3:
+                # The dense level keeps only the voxels in view: outside it there is nothing to match.
+                index = rays.in_view.nonzero()[:, 0]
+                left, right, geometry = left[index], right[index], geometry[:, index]
+                self.register_buffer("index3", index, persistent=False)
+                g = grid.level_size(level)
+                self.register_buffer("in_view3", rays.in_view.reshape(g, g, g), persistent=False)
+            self.register_buffer(f"left_coords{level}", left, persistent=False)
+            self.register_buffer(f"right_coords{level}", right, persistent=False)
+            self.register_buffer(f"geometry{level}", geometry, persistent=False)
+
+    def _weights_channels_last(self) -> None:
+        for m in self.features.modules():
+            if isinstance(m, nn.Conv2d):
+                m.weight.data = m.weight.data.contiguous(memory_format=torch.channels_last)
+
+    @property
+    def decoder_mode(self) -> str:
+        """Sparse or dense."""
+        return self.decoder.mode
+
+    def set_decoder_mode(self, mode: str) -> None:
+        """Switch between sparse (gated) and dense (every voxel in view) decoding; same weights."""
+        if mode not in ("sparse", "dense"):
+            raise ValueError(f"the lifted network decodes sparse or dense, not {mode}")
+        self.decoder.mode = mode
+
+    def optimize_for_inference(self) -> LiftedStereoNet:
+        """Eval mode with the 2D BatchNorms folded into their convs (in place, one-way; load weights first)."""
+        self.eval()
+        if not self.inference_optimized:
+            self._mac_hooks.remove()
+            fuse_conv_bn(self.features)
+            if self.config.channels_last:
+                self._weights_channels_last()
+            self._mac_hooks = MacHooks(self)
+            self.inference_optimized = True
+        return self
+
+    def forward(self, left: torch.Tensor, right: torch.Tensor, max_level: int = NUM_LEVELS,
+                masks: Sequence[torch.Tensor] | None = None, keep_cost_volume: bool = False) -> NetworkOutput:
+        """Run the network.
+
+        Args:
+            left: (B, 3, H, W) normalised left image (H, W = the config's input size).
+            right: (B, 3, H, W) normalised right image.
+            max_level: decode levels 1..max_level only (early exit).
+            masks: sparse mode, training: ground-truth occupancy (B, g, g, g) bool of levels 1..max_level-1 that
+                gate the next level (with `decoder.union_with_predictions`, or-ed with the predictions).
+            keep_cost_volume: not available (there is no cost volume); must be False.
+
+        Returns:
+            NetworkOutput with the probabilities of levels 1..max_level and the compute record.
+        """
+        if keep_cost_volume:
+            raise ValueError("the lifted network has no cost volume (the plane loss is for the paper architecture)")
+        if not 1 <= max_level <= NUM_LEVELS:
+            raise ValueError(f"max_level must be in 1..{NUM_LEVELS}, got {max_level}")
+        if self.inference_optimized and self.training:
+            raise RuntimeError("this network was folded by optimize_for_inference() and cannot train")
+        self._check_images(left, right)
+        sink = MacSink()
+        stage_ms: dict[str, float] = {}
+        with self._mac_hooks.attached(sink):
+            with sink.in_stage("features"):
+                t0 = time.perf_counter()
+                images = torch.cat((left, right), dim=0)
+                if self.config.channels_last:
+                    images = images.contiguous(memory_format=torch.channels_last)
+                half, quarter = self.features(images)
+                stage_ms["features"] = (time.perf_counter() - t0) * 1e3
+            b = left.shape[0]
+            with sink.in_stage("lifting"):
+                t0 = time.perf_counter()
+                volume = self._lift_level3(quarter[:b], quarter[b:], sink)
+                stage_ms["lifting"] = (time.perf_counter() - t0) * 1e3
+            probs, active = self._decode(volume, half[:b], half[b:], max_level, masks, sink, stage_ms)
+        return NetworkOutput(probs, dict(sink.macs), stage_ms, active, len(probs))
+
+    def _check_images(self, left: torch.Tensor, right: torch.Tensor) -> None:
+        cfg = self.config
+        expected = (3, cfg.input_height_px, cfg.input_width_px)
+        if tuple(left.shape[1:]) != expected or left.shape != right.shape:
+            raise ValueError(f"expected left and right images of shape (B, {expected[0]}, {expected[1]}, "
+                             f"{expected[2]}), got {tuple(left.shape)} and {tuple(right.shape)}")
+
+    def _lift_level3(self, left: torch.Tensor, right: torch.Tensor, sink: MacSink) -> torch.Tensor:
+        """(B, 32, h, w) quarter maps -> E3 (B, HIDDEN, g3, g3, g3), the embedded matching of every voxel in view."""
+        b = left.shape[0]
+        n, k = self.right_coords3.shape[:2]
+        feats = matching_features(left, right, self.left_coords3.expand(b, n, 2),
+                                  self.right_coords3.expand(b, n, k, 2), self.geometry3.expand(b, -1, n),
+                                  self.config.lift_groups, LEFT_CHANNELS, sink)
+        emb = self.embed3(feats.transpose(1, 2).reshape(b * n, -1)).reshape(b, n, HIDDEN)
+        g = self.config.grid().level_size(3)
+        volume = emb.new_zeros(b, HIDDEN, g * g * g)
+        volume = volume.index_copy(2, self.index3, emb.transpose(1, 2))
+        return volume.reshape(b, HIDDEN, g, g, g)
+
+    def _lift_level4(self, left: torch.Tensor, right: torch.Tensor, sites: torch.Tensor, sink: MacSink
+                     ) -> torch.Tensor:
+        """Embedded matching of the 64^3 `sites` (M, 4) [b, ix, iy, iz] from the half maps -> (M, HIDDEN)."""
+        g = self.config.grid().level_size(4)
+        flat = (sites[:, 1] * g + sites[:, 2]) * g + sites[:, 3]
+        parts = []
+        # Sites come sorted by batch element (children of nonzero() parents), so each element is one slice.
+        counts = torch.bincount(sites[:, 0], minlength=left.shape[0]).tolist()
+        for bi, idx in enumerate(torch.split(flat, counts)):
+            if idx.numel() == 0:
+                continue
+            parts.append(matching_features(left[bi:bi + 1], right[bi:bi + 1], self.left_coords4[idx][None],
+                                           self.right_coords4[idx][None], self.geometry4[:, idx][None],
+                                           self.config.lift_groups, LEFT_CHANNELS, sink)[0].t())
+        feats = torch.cat(parts) if parts else left.new_zeros(0, self.embed4.linear.in_features)
+        return self.embed4(feats)
+
+    def _decode(self, volume: torch.Tensor, half_left: torch.Tensor, half_right: torch.Tensor, max_level: int,
+                masks: Sequence[torch.Tensor] | None, sink: MacSink, stage_ms: dict[str, float]
+                ) -> tuple[tuple[torch.Tensor, ...], tuple[int, ...]]:
+        b = volume.shape[0]
+        probs: list[torch.Tensor] = []
+        active: list[int] = []
+        with sink.in_stage("decoder_l1"):
+            t0 = time.perf_counter()
+            x1 = self.level1(F.max_pool3d(volume, 4))
+            p = torch.sigmoid(self.head1(x1))[:, 0]
+            stage_ms["decoder_l1"] = (time.perf_counter() - t0) * 1e3
+        probs.append(p)
+        active.append(p.numel())
+        if max_level == 1:
+            return tuple(probs), tuple(active)
+        with sink.in_stage("decoder_l2"):
+            t0 = time.perf_counter()
+            area = children_mask(self.decoder.mask(p, 1, masks))
+            x2 = self.level2(torch.cat((F.max_pool3d(volume, 2), F.interpolate(x1, scale_factor=2.0)), dim=1))
+            p = torch.sigmoid(self.head2(x2))[:, 0] * area
+            stage_ms["decoder_l2"] = (time.perf_counter() - t0) * 1e3
+        probs.append(p)
+        active.append(p.numel())
+        parent_feats = x2.permute(0, 2, 3, 4, 1)
+        parents = (self.decoder.mask(p, 2, masks) & area).nonzero()
+        for level in range(3, max_level + 1):
+            with sink.in_stage(f"decoder_l{level}"):
+                t0 = time.perf_counter()
+                sites = children_sites(parents)
+                g = 2 * parent_feats.shape[1]
+                if level == 3:
+                    own = volume.permute(0, 2, 3, 4, 1)[sites[:, 0], sites[:, 1], sites[:, 2], sites[:, 3]]
+                else:
+                    own = self._lift_level4(half_left, half_right, sites, sink)
+                up = parent_feats[parents[:, 0], parents[:, 1], parents[:, 2], parents[:, 3]]
+                feats = torch.cat((own, up.repeat_interleave(8, dim=0)), dim=1)
+                block = self.level3 if level == 3 else self.level4
+                h, logits = block(SparseVoxels(sites, feats, b, g), sink)
+                site_p = torch.sigmoid(logits)
+                p = site_p.new_zeros(b, g, g, g).index_put((sites[:, 0], sites[:, 1], sites[:, 2], sites[:, 3]),
+                                                           site_p)
+                stage_ms[f"decoder_l{level}"] = (time.perf_counter() - t0) * 1e3
+            probs.append(p)
+            active.append(int(sites.shape[0]))
+            if level < max_level:
+                keep = self.decoder.mask(p, level, masks)[sites[:, 0], sites[:, 1], sites[:, 2], sites[:, 3]]
+                if self.decoder.mode == "dense":
+                    # Dense decodes every 64^3 voxel below a 32^3 voxel in view (about a quarter of the grid).
+                    keep &= self.in_view3[sites[:, 1], sites[:, 2], sites[:, 3]]
+                parents = sites[keep]
+                parent_feats = h.new_zeros(b, g, g, g, HIDDEN).index_put(
+                    (sites[:, 0], sites[:, 1], sites[:, 2], sites[:, 3]), h)
+        return tuple(probs), tuple(active)
+
+    @torch.inference_mode()
+    def infer(self, left: torch.Tensor, right: torch.Tensor, max_level: int = NUM_LEVELS) -> NetworkOutput:
+        """Inference: eval mode expected, no autograd, own predictions as masks."""
+        return self.forward(left, right, max_level)

@@ -1,0 +1,133 @@
+import dataclasses
+
+import pytest
+import torch
+from svn_helpers import TINY_H, TINY_W, images
+
+from simnav.perception.stereovoxelnet import (
+    CheckpointError,
+    build_model,
+    input_scale,
+    load_checkpoint,
+    load_model_config,
+    save_checkpoint,
+)
+from simnav.perception.stereovoxelnet.lifting import (
+    PinholeRig,
+    matching_features,
+    normalized_coords,
+    voxel_rays,
+)
+from simnav.types import CameraModel
+
+
+def tiny_lifted(**changes: object):
+    """The lifted preset at a 128x160 input (focal length scaled with the width)."""
+    cfg = load_model_config("lifted")
+    fx = cfg.fx_px * TINY_W / cfg.input_width_px
+    return dataclasses.replace(cfg, input_height_px=TINY_H, input_width_px=TINY_W, fx_px=fx, **changes)
+
+
+def test_matching_score_peaks_exactly_at_the_voxels_at_the_known_disparity():
+    # Right features = left features shifted by d0 px, so every pixel matches at depth f*b/d0 and nowhere else.
+    rig = PinholeRig(64, 32, 40.0, 40.0, 31.5, 15.5, 0.12)
+    d0 = 4
+    z0 = rig.fx_px * rig.baseline_m / d0  # 1.2 m
+    gen = torch.Generator().manual_seed(0)
+    left = torch.randn(1, 16, rig.height_px, rig.width_px, generator=gen)
+    right = torch.zeros_like(left)
+    right[..., :-d0] = left[..., d0:]
+    depths = torch.arange(6, 31) * 0.1  # voxel centres 0.6 ... 3.0 m along each ray, one of them at z0
+    us = torch.arange(20, 40, 3).float()  # pixels far enough from the border for every depth's disparity
+    vs = torch.arange(4, 28, 5).float()
+    u, v, z = torch.meshgrid(us, vs, depths, indexing="ij")
+    centres = torch.stack(((u - rig.cx_px) * z / rig.fx_px, (v - rig.cy_px) * z / rig.fy_px, z), -1).reshape(-1, 3)
+    rays = voxel_rays(centres, 0.1, rig, samples=5)
+    assert rays.in_view.all()
+    hw = (rig.height_px, rig.width_px)
+    lc = normalized_coords(rays.u_px, rays.v_px, 1, hw)[None]
+    rc = normalized_coords(rays.u_px[:, None] - rays.disparity_px, rays.v_px[:, None].expand(-1, 5), 1, hw)[None]
+    geometry = torch.zeros(1, 3, centres.shape[0])
+    feats = matching_features(left, right, lc, rc, geometry, groups=4, left_channels=2)
+    # Correlation channels are (group, sample); the centre sample (k = 2) of every group, summed over groups.
+    corr = feats[0, :20].reshape(4, 5, -1)
+    centre_score = corr[:, 2].sum(0).reshape(len(us), len(vs), len(depths))
+    best = centre_score.argmax(dim=-1)
+    assert torch.all(depths[best].sub(z0).abs() < 1e-6)
+    # Within the matching voxel the peak is its centre sample, the one at exactly d0.
+    at_z0 = (depths - z0).abs().argmin()
+    samples = corr.sum(0).reshape(5, len(us), len(vs), len(depths))[..., at_z0]
+    assert torch.all(samples.argmax(dim=0) == 2)
+
+
+def test_voxel_rays_project_with_the_pinhole_model():
+    rig = PinholeRig(448, 256, 188.0, 190.0, 223.5, 127.5, 0.12)
+    rays = voxel_rays(torch.tensor([[0.5, -0.2, 2.0], [0.0, 0.0, -1.0]]), 0.1, rig, samples=3)
+    assert rays.u_px[0] == pytest.approx(188.0 * 0.25 + 223.5)
+    assert rays.v_px[0] == pytest.approx(190.0 * -0.1 + 127.5)
+    assert rays.disparity_px[0].tolist() == pytest.approx([188 * 0.12 / z for z in (1.95, 2.0, 2.05)])
+    assert rays.in_view.tolist() == [True, False]  # behind the camera
+
+
+def test_lifted_network_decodes_a_consistent_octree_and_exits_early():
+    torch.manual_seed(0)
+    model = build_model(tiny_lifted()).eval()
+    left, right = images(2)
+    macs = []
+    for level in range(1, 5):
+        out = model.infer(left, right, level)
+        assert out.level == level
+        assert [tuple(p.shape) for p in out.probabilities] == [(2, g, g, g) for g in (8, 16, 32, 64)[:level]]
+        macs.append(out.total_macs)
+        # A voxel below an unoccupied parent is never computed: probability exactly 0.
+        for coarse, fine in zip(out.probabilities[:-1], out.probabilities[1:], strict=True):
+            opened = (coarse >= 0.5).repeat_interleave(2, 1).repeat_interleave(2, 2).repeat_interleave(2, 3)
+            assert torch.all(fine[~opened] == 0)
+    assert macs == sorted(macs) and macs[0] < macs[-1]
+    assert {"features", "lifting", "decoder_l1"} <= set(out.macs)
+
+
+def test_lifted_network_learns_a_fixed_batch():
+    torch.manual_seed(0)
+    from simnav.training.loss import band_weights, octree_iou_loss
+
+    cfg = tiny_lifted()
+    model = build_model(cfg).train()
+    model.decoder.union_with_predictions = True
+    left, right = images(2, seed=1)
+    fine = torch.zeros(2, 64, 64, 64)
+    fine[:, 20:40, 50:64, 30:34] = 1.0
+    grids = [torch.nn.functional.max_pool3d(fine[:, None], k)[:, 0] for k in (8, 4, 2, 1)]
+    optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)
+    weights = band_weights(cfg.grid(), -0.15, 0.25, 2.0)
+    losses = []
+    for _ in range(12):
+        out = model(left, right, 4, [g > 0.5 for g in grids[:3]])
+        loss = octree_iou_loss(out.probabilities, grids, per_sample=True, voxel_weights=weights)
+        optimizer.zero_grad()
+        loss.total.backward()
+        optimizer.step()
+        losses.append(float(loss.total.detach()))
+    assert losses[-1] < 0.8 * losses[0]
+
+
+def test_a_checkpoint_of_one_architecture_is_refused_as_the_other(tmp_path):
+    cfg = tiny_lifted()
+    camera = CameraModel(TINY_W, TINY_H, cfg.fx_px, cfg.fx_px, (TINY_W - 1) / 2, (TINY_H - 1) / 2, 0.12, 0.05, 20.0)
+    path = save_checkpoint(tmp_path / "lifted.pt", build_model(cfg), cfg, camera)
+    assert type(load_checkpoint(path, camera, cfg).model).__name__ == "LiftedStereoNet"
+    paper = dataclasses.replace(cfg, architecture="paper")
+    with pytest.raises(CheckpointError, match="architecture 'lifted' vs 'paper'"):
+        load_checkpoint(path, camera, paper)
+
+
+def test_a_camera_with_another_principal_point_does_not_fit_the_lifted_network():
+    cfg = tiny_lifted()
+    centred = CameraModel(2 * TINY_W, 2 * TINY_H, 2 * cfg.fx_px, 2 * cfg.fx_px, TINY_W - 0.5, TINY_H - 0.5, 0.12,
+                          0.05, 20.0)
+    assert input_scale(cfg, centred) == (2, [])
+    shifted = dataclasses.replace(centred, cy_px=TINY_H + 10.0)
+    _, problems = input_scale(cfg, shifted)
+    assert len(problems) == 1 and problems[0].startswith("cy ")
+    # The paper's network uses fx and the baseline alone, so the principal point does not concern it.
+    assert input_scale(dataclasses.replace(cfg, architecture="paper"), shifted) == (2, [])
