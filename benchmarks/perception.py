@@ -1,6 +1,7 @@
-"""Perception cost per backend and octree level at the sim preset: prints markdown tables.
+"""Perception cost per backend and octree level: prints markdown tables.
 
-For each backend (oracle, sgbm, stereovoxelnet with the dense and the sparse decoder) and each max level it
+For each backend (oracle, sgbm, and for each network preset of `--models` (default: the paper's `sim` and simnav's
+`lifted`) the dense and the sparse decoder) and each max level it
 renders frames along a drive through a world and times `Perceiver.infer`: median wall ms and the executed MACs.
 The network's ms are also given as a multiple of the SGBM pipeline's ms measured in the same run. Then the
 decoder alone, dense against sparse, and the peak resident memory of the process.
@@ -10,6 +11,7 @@ occupancy, hence its cost), else with random weights (stated in the output).
 
     python benchmarks/perception.py            # 12 frames per configuration
     python benchmarks/perception.py --quick    # 4 frames
+    python benchmarks/perception.py --models lifted
 """
 
 from __future__ import annotations
@@ -51,9 +53,9 @@ def frames_along_a_drive(world: str, n: int) -> list:
     return frames
 
 
-def network(decoder: str, cfg) -> tuple[StereoVoxelNetPerceiver, str]:
-    model_cfg = load_model_config("sim", [f"decoder={decoder}"])
-    path = shipped_checkpoint()
+def network(preset: str, decoder: str, cfg) -> tuple[StereoVoxelNetPerceiver, str]:
+    model_cfg = load_model_config(preset, [f"decoder={decoder}"])
+    path = shipped_checkpoint(preset)
     if path.is_file():
         model = load_checkpoint(path, cfg.camera.model(), model_cfg).model
         weights = f"shipped checkpoint {path.name}"
@@ -79,6 +81,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--world", default="random:cluttered:1")
+    parser.add_argument("--models", nargs="+", default=["sim", "lifted"],
+                        help="network presets, each with its shipped checkpoint (configs/models/NAME.yaml)")
     args = parser.parse_args()
     n = 4 if args.quick else 12
     cfg = load_config()
@@ -86,10 +90,12 @@ def main() -> None:
     frames = frames_along_a_drive(args.world, n)
     grid = cfg.occupancy.grid()
     backends = {"oracle": OraclePerceiver(grid), "sgbm": SgbmPerceiver(grid, cfg.perception.sgbm)}
-    dense, weights = network("dense", cfg)
-    sparse, _ = network("sparse", cfg)
-    backends["stereovoxelnet (dense)"] = dense
-    backends["stereovoxelnet (sparse)"] = sparse
+    weights = []
+    for preset in args.models:
+        for decoder in ("dense", "sparse"):
+            perceiver, what = network(preset, decoder, cfg)
+            backends[f"stereovoxelnet {preset} ({decoder})"] = perceiver
+        weights.append(f"{preset}: {what}")
 
     rows, decoder_rows = [], []
     sgbm_ms = {}
@@ -106,7 +112,8 @@ def main() -> None:
 
     print(f"machine: {machine()}")
     print(f"camera {cfg.camera.width_px}x{cfg.camera.height_px}, ROI {grid.n_voxels}^3 x {grid.voxel_size_m} m, "
-          f"world {args.world}, {n} frames per row; network: {weights}\n")
+          f"world {args.world}, {n} frames per row; torch threads {torch.get_num_threads()}; network weights: "
+          f"{'; '.join(weights)}\n")
     print(markdown_table(("backend", "max level", "median ms", "GMACs", "network / SGBM ms"), rows))
     print()
     print(markdown_table(("decoder", "max level", "decoder median ms"), decoder_rows))

@@ -11,6 +11,10 @@ them (reading the cache is not timed either).
     python benchmarks/train.py [--model sim] [--data /work/data/sim] [--batch-sizes 1 2 4] [--steps 4]
                                [--front-ends trained frozen] [--threads 2] [--decoders sparse dense]
                                [--no-deterministic] [--tiny]
+    python benchmarks/train.py --model lifted --training lifted --data /work/data/sim --batch-sizes 4 8
+
+The lifted architecture has one stage (end to end: no front end to freeze); its loss options (per-sample IoU,
+band weights, the matching-volume plane loss) come from the training preset as in `simnav train`.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from network import box_scene_masks
 
 from simnav.perception.stereovoxelnet import build_model, load_model_config
 from simnav.training import TrainingConfig, load_training_config, train_step
+from simnav.training.trainer import loss_options
 from simnav.training.volume_cache import front_end_parameters
 
 log = logging.getLogger("benchmarks.train")
@@ -71,7 +76,8 @@ def measure(preset: str, batch: dict[str, object], decoder: str, steps: int, tra
     times = []
     for i in range(steps + 1):
         t0 = time.perf_counter()
-        train_step(model, optimizer, batch, training.level_weights, torch.device("cpu"), plane_weight=plane_weight)
+        train_step(model, optimizer, batch, training.level_weights, torch.device("cpu"), plane_weight=plane_weight,
+                   **loss_options(training, model.config.grid()))
         if i:
             times.append(time.perf_counter() - t0)
     return times
@@ -82,6 +88,8 @@ def run(preset: str, data: str | None, batch_sizes: list[int], decoders: list[st
     """One table row per (front end, decoder, batch size)."""
     cfg = load_model_config(preset)
     rows: list[list[object]] = []
+    if cfg.architecture == "lifted" and "frozen" in front_ends:
+        raise SystemExit("the lifted architecture trains end to end; use --front-ends trained")
     for front_end in front_ends:
         for decoder in decoders:
             for bs in batch_sizes:

@@ -4,6 +4,10 @@
 # The loss is what the robot needs: soft IoU per sample (a frame with few obstacles counts as much as a wall),
 # and the voxel rows in the costmap's height band weigh twice the rest. The sparse levels are gated by the ground
 # truth or the model's own prediction (union), so they also learn to empty the children of false positives.
+# The features also learn to match at every pixel: a softmax over the quarter-resolution matching volume (integer
+# disparities 0..23) is fitted to the dataset's dense disparity maps (the plane loss). The occupancy loss alone
+# reaches the features only through the voxels the octree opens.
+plane_loss_weight: 0.5
 iou_reduction: sample
 band_weight: 2.0
 train_masks: union

@@ -7,29 +7,37 @@ from pathlib import Path
 
 import torch
 
-from simnav.config import SimnavConfig
+from simnav.config import PerceptionConfig, SimnavConfig
 from simnav.errors import ConfigError
 from simnav.perception.base import check_level
 from simnav.perception.stereovoxelnet import (
     CheckpointError,
-    StereoVoxelNet,
     StereoVoxelNetConfig,
     input_scale,
     load_checkpoint,
     load_model_config,
     prepare_images,
 )
+from simnav.perception.stereovoxelnet.network import Network
 from simnav.resources import weights_dir
 from simnav.types import CameraModel, ComputeRecord, StereoFrame
 from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec
 
-#: The checkpoint `simnav trial` uses when none is configured.
-SHIPPED_CHECKPOINT = "stereovoxelnet-sim.pt"
+#: The shipped checkpoint of each model preset: what `perception.model` runs when `perception.checkpoint` is unset.
+SHIPPED_CHECKPOINTS = {"sim": "stereovoxelnet-sim.pt", "lifted": "stereovoxelnet-lifted.pt"}
 
 
-def shipped_checkpoint() -> Path:
-    """Path of the shipped checkpoint (it may not exist in a checkout that has not trained one)."""
-    return weights_dir() / SHIPPED_CHECKPOINT
+def shipped_checkpoint(model: str | None = None) -> Path:
+    """Path of the shipped checkpoint of a model preset (default: `perception.model`'s default).
+
+    Raises:
+        ConfigError: no checkpoint is shipped for that preset.
+    """
+    name = PerceptionConfig().model if model is None else model
+    if name not in SHIPPED_CHECKPOINTS:
+        raise ConfigError(f"perception.model: no checkpoint is shipped for preset {name!r} (shipped: "
+                          f"{', '.join(SHIPPED_CHECKPOINTS)}); pass --set perception.checkpoint=PATH")
+    return weights_dir() / SHIPPED_CHECKPOINTS[name]
 
 
 def check_geometry(model: StereoVoxelNetConfig, camera: CameraModel, grid: VoxelGridSpec) -> None:
@@ -47,7 +55,7 @@ class StereoVoxelNetPerceiver:
 
     name = "stereovoxelnet"
 
-    def __init__(self, model: StereoVoxelNet, grid: VoxelGridSpec) -> None:
+    def __init__(self, model: Network, grid: VoxelGridSpec) -> None:
         self.model = model.optimize_for_inference()
         self.grid = grid
 
@@ -61,7 +69,8 @@ class StereoVoxelNetPerceiver:
         torch.set_num_threads(cfg.perception.threads)
         camera = cfg.camera.model()
         grid = cfg.occupancy.grid()
-        path = Path(cfg.perception.checkpoint) if cfg.perception.checkpoint else shipped_checkpoint()
+        path = (Path(cfg.perception.checkpoint) if cfg.perception.checkpoint
+                else shipped_checkpoint(cfg.perception.model))
         if not path.is_file():
             raise ConfigError(f"perception.checkpoint: {path} not found; train one with `simnav train` "
                               f"or pass --set perception.checkpoint=PATH")

@@ -56,7 +56,8 @@ class TrainingConfig:
     band_y_max_m: float = spec(0.25, doc="bottom of the height band in camera y (m)")
     plane_loss_weight: float = spec(0.0, ge=0.0, le=100.0,
                                     doc="weight of the auxiliary cost-volume loss (cross-entropy of the planes "
-                                        "against the stored disparity; 0 = off, the paper's recipe)")
+                                        "against the stored disparity; the lifted architecture: of its "
+                                        "quarter-resolution matching volume; 0 = off, the paper's recipe)")
     decoder: str = spec("sparse", choices=("sparse", "dense"),
                         doc="decoder mode while training: sparse = gated by the ground truth of the level above "
                             "(teacher forcing, as the paper trains); dense = every voxel of every level")

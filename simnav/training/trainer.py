@@ -419,9 +419,6 @@ def train(data_dir: Path | str | Sequence[Path | str], model_preset: str, out_di
             if getattr(cfg, name):
                 raise ConfigError(f"{name}: the lifted architecture has no cost-volume front end to freeze; "
                                   f"set {name}=false")
-        if cfg.plane_loss_weight > 0:
-            raise ConfigError("plane_loss_weight: the lifted architecture has no cost volume; set "
-                              "plane_loss_weight=0")
     if resume is not None:
         payload = load_training_state(resume)
         stored = stored_model_config(payload, resume)

@@ -72,6 +72,9 @@ HIDDEN = 16
 #: Initial bias of every occupancy head: sigmoid(-2) = 0.12, near the share of occupied voxels below an occupied
 #: parent. A fresh network then opens few children of its own, so the first training steps stay cheap.
 PRIOR_LOGIT = -2.0
+#: Integer disparities (quarter-resolution px) of the matching volume that training supervises with the dataset's
+#: disparity maps: 0 ... 23 covers every depth from 0.25 m at the default rig (fx 188 px, b 0.12 m).
+MATCH_PLANES = 24
 #: Stage names in execution order.
 LIFTED_STAGES = ("features", "lifting", "decoder_l1", "decoder_l2", "decoder_l3", "decoder_l4")
 
@@ -108,6 +111,30 @@ class MatchingFeatures(nn.Module):
         """(B, 3, H, W) normalised images -> (half, quarter) feature maps."""
         x = self.stem(images)
         return self.half_out(x), self.quarter_out(self.body(self.down(x)))
+
+
+def matching_volume(left: torch.Tensor, right: torch.Tensor, planes: int) -> torch.Tensor:
+    """Correlation of the quarter maps at the integer disparities 0 .. planes-1 (feature px).
+
+    Training only: a softmax over it is fitted to the dataset's dense disparity maps (the trainer's plane loss),
+    which teaches the features to match at every pixel, not only where the occupancy loss reaches them.
+
+    Args:
+        left: (B, C, h, w) left features.
+        right: (B, C, h, w) right features.
+        planes: number of disparities D.
+
+    Returns:
+        (B, D, h, w): plane d holds mean_c left(u) * right(u - d), 0 where u - d leaves the image.
+    """
+    b, _, h, w = left.shape
+    volume = left.new_zeros(b, planes, h, w)
+    for d in range(planes):
+        if d == 0:
+            volume[:, 0] = (left * right).mean(dim=1)
+        else:
+            volume[:, d, :, d:] = (left[..., d:] * right[..., :-d]).mean(dim=1)
+    return volume
 
 
 def conv3_bn_relu(in_ch: int, out_ch: int) -> nn.Sequential:
@@ -196,6 +223,7 @@ class LiftedStereoNet(nn.Module):
         self.level3 = SparseLevel(2 * HIDDEN)
         self.level4 = SparseLevel(2 * HIDDEN)
         self.decoder = OctreeGate(config.decoder, config.threshold)
+        self.planes = tuple(range(MATCH_PLANES))
         init_weights(self)
         for head in (self.head1, self.head2, self.level3.head, self.level4.head):
             nn.init.constant_(head.bias, PRIOR_LOGIT)
@@ -268,13 +296,11 @@ class LiftedStereoNet(nn.Module):
             max_level: decode levels 1..max_level only (early exit).
             masks: sparse mode, training: ground-truth occupancy (B, g, g, g) bool of levels 1..max_level-1 that
                 gate the next level (with `decoder.union_with_predictions`, or-ed with the predictions).
-            keep_cost_volume: not available (there is no cost volume); must be False.
+            keep_cost_volume: also return the matching volume (`matching_volume`, training's disparity loss).
 
         Returns:
             NetworkOutput with the probabilities of levels 1..max_level and the compute record.
         """
-        if keep_cost_volume:
-            raise ValueError("the lifted network has no cost volume (the plane loss is for the paper architecture)")
         if not 1 <= max_level <= NUM_LEVELS:
             raise ValueError(f"max_level must be in 1..{NUM_LEVELS}, got {max_level}")
         if self.inference_optimized and self.training:
@@ -296,7 +322,8 @@ class LiftedStereoNet(nn.Module):
                 volume = self._lift_level3(quarter[:b], quarter[b:], sink)
                 stage_ms["lifting"] = (time.perf_counter() - t0) * 1e3
             probs, active = self._decode(volume, half[:b], half[b:], max_level, masks, sink, stage_ms)
-        return NetworkOutput(probs, dict(sink.macs), stage_ms, active, len(probs))
+        matching = matching_volume(quarter[:b], quarter[b:], len(self.planes)) if keep_cost_volume else None
+        return NetworkOutput(probs, dict(sink.macs), stage_ms, active, len(probs), matching)
 
     def _check_images(self, left: torch.Tensor, right: torch.Tensor) -> None:
         cfg = self.config

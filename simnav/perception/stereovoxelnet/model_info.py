@@ -25,6 +25,8 @@ log = logging.getLogger(__name__)
 
 _PARAM_STAGES = {"features": ("features", "reduction"), "cost_volume": ("cost_volume",),
                  "encoder": ("encoder",), "decoder": ("decoder",)}
+_LIFTED_PARAM_STAGES = {"features": ("features",), "lifting": ("embed3",),
+                        "decoder": ("level1", "head1", "level2", "head2", "level3", "embed4", "level4")}
 # thop's per-module report -> our stages; decoder children -> levels.
 _THOP_STAGES = {"features": ("features", "reduction"), "cost_volume": ("cost_volume",), "encoder": ("encoder",)}
 _THOP_LEVELS = {"decoder_l1": ("deconv1", "deconv2", "heads.0"), "decoder_l2": ("deconv3", "heads.1"),
@@ -60,6 +62,8 @@ def model_info(config: StereoVoxelNetConfig, use_thop: bool = True) -> dict[str,
         A JSON-friendly dict: config, input_shape, planes, d_vox, params {total, per_stage}, macs {convention,
         total, per_stage, decoder_levels}, thop_macs {convention, total, per_stage} or None.
     """
+    if config.architecture == "lifted":
+        return _lifted_info(config)
     planes = plane_disparities(config)
     dense_cfg = dataclasses.replace(config, decoder="straight" if config.decoder == "straight" else "dense")
     model = build_model(dense_cfg, seed=0).eval()
@@ -97,17 +101,56 @@ def model_info(config: StereoVoxelNetConfig, use_thop: bool = True) -> dict[str,
     }
 
 
+def _lifted_info(config: StereoVoxelNetConfig) -> dict[str, Any]:
+    """`model_info` of the lifted architecture: its dense mode decodes every voxel in view at every level.
+
+    The sparse levels' executed MACs depend on what the network sees, so the dense figures are the no-pruning
+    bound (every 32^3 voxel, and every 64^3 voxel below a 32^3 voxel in view). thop does not see the sampling,
+    so only our count is given; it includes the bilinear taps and correlation products of the lifting.
+    """
+    model = build_model(dataclasses.replace(config, decoder="dense"), seed=0).eval()
+    shape = (1, 3, config.input_height_px, config.input_width_px)
+    image = torch.zeros(shape)
+    with torch.inference_mode():
+        out = model(image, image)
+    params = {k: sum(count_parameters(getattr(model, n)) for n in names) for k, names in _LIFTED_PARAM_STAGES.items()}
+    per_stage = {k: int(v) for k, v in out.macs.items()}
+    return {
+        "config": to_dict(config),
+        "input_shape": list(shape[1:]),
+        "planes": [],
+        "d_vox": None,
+        "lifting": {"voxels_in_view_32": int(model.index3.numel()), "depth_samples": config.lift_samples,
+                    "groups": config.lift_groups},
+        "params": {"total": count_parameters(model), "per_stage": params},
+        "macs": {
+            "convention": "executed conv/linear MACs (sparse levels: gathered rows x taps x channels; no BN/ReLU) "
+                          "plus 4 per bilinear sample and channel and 1 per correlation product; decoder dense "
+                          "over the voxels in view",
+            "total": int(sum(per_stage.values())),
+            "per_stage": per_stage,
+            "decoder_levels": {k: v for k, v in per_stage.items() if k.startswith("decoder_")},
+        },
+        "thop_macs": None,
+    }
+
+
 def format_model_info(info: dict[str, Any]) -> str:
     """A readable table of `model_info`'s result."""
     cfg = info["config"]
     thop_stage = (info["thop_macs"] or {}).get("per_stage", {})
-    lines = [
-        f"StereoVoxelNet  input {'x'.join(map(str, info['input_shape']))}  cost volume {cfg['cost_volume']} "
-        f"({len(info['planes'])} planes)  decoder {cfg['decoder']}",
-        f"camera fx {cfg['fx_px']} px, baseline {cfg['baseline_m']} m; ROI {cfg['n_voxels']}^3 x "
-        f"{cfg['voxel_size_m']} m from ({cfg['x_min_m']}, {cfg['y_min_m']}, {cfg['z_min_m']}) m",
-        f"planes (feature px): {info['planes']}",
-    ]
+    roi = (f"camera fx {cfg['fx_px']} px, baseline {cfg['baseline_m']} m; ROI {cfg['n_voxels']}^3 x "
+           f"{cfg['voxel_size_m']} m from ({cfg['x_min_m']}, {cfg['y_min_m']}, {cfg['z_min_m']}) m")
+    if cfg.get("architecture") == "lifted":
+        lift = info["lifting"]
+        lines = [f"StereoVoxelNet, lifted (simnav's design)  input {'x'.join(map(str, info['input_shape']))}  "
+                 f"decoder {cfg['decoder']}", roi,
+                 f"lifting: {lift['voxels_in_view_32']} voxels of 32^3 in view, {lift['depth_samples']} depth "
+                 f"samples per voxel, {lift['groups']}-group correlation"]
+    else:
+        lines = [f"StereoVoxelNet, paper  input {'x'.join(map(str, info['input_shape']))}  cost volume "
+                 f"{cfg['cost_volume']} ({len(info['planes'])} planes)  decoder {cfg['decoder']}", roi,
+                 f"planes (feature px): {info['planes']}"]
     if info["d_vox"] is not None:
         lines.append(f"D_vox: {info['d_vox']} (+ the 0 plane)")
     lines += ["", f"{'stage':<14}{'params':>12}{'MACs (ours)':>16}{'MACs (thop)':>16}", "-" * 58]
