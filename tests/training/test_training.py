@@ -71,6 +71,36 @@ def test_soft_iou_and_weighted_loss() -> None:
     assert out.level_iou == pytest.approx((1 / 17, 1.0))
 
 
+def test_per_sample_iou_counts_a_frame_with_few_obstacles_fully() -> None:
+    # Frame 0: a wall of 64 voxels, found. Frame 1: a single voxel, missed.
+    g = torch.zeros(2, 8, 8, 8)
+    g[0, :, :, 0] = 1
+    g[1, 4, 7, 4] = 1
+    pred = g.clone()
+    pred[1] = 0
+    assert float(soft_iou(pred, g)) == pytest.approx(65 / 66)  # summed over the batch: the miss barely shows
+    assert float(soft_iou(pred, g, per_sample=True)) == pytest.approx((1.0 + 1 / 2) / 2)
+
+
+def test_band_weights_weigh_the_rows_the_robot_can_hit() -> None:
+    from simnav.training.loss import band_weights
+    from simnav.voxels import VoxelGridSpec
+
+    # The default ROI: y in [-6.2, 0.2) m, 0.1 m voxels; the band y in [-0.15, 0.25) is the bottom four 64^3 rows
+    # (the row [-0.2, -0.1) overlaps it) and the bottom 8^3 row.
+    weights = band_weights(VoxelGridSpec(64, 0.1, -3.2, -6.2, 0.0), -0.15, 0.25, 3.0)
+    assert [w.shape for w in weights] == [(1, 1, g, 1) for g in (8, 16, 32, 64)]
+    assert weights[3].flatten().tolist() == [1.0] * 60 + [3.0] * 4
+    assert weights[0].flatten().tolist() == [1.0] * 7 + [3.0]
+    g = torch.zeros(1, 64, 64, 64)
+    g[0, 10, 62, 10] = 1  # in the band
+    g[0, 20, 10, 20] = 1  # far above it
+    missed_band, missed_high = g.clone(), g.clone()
+    missed_band[0, 10, 62, 10] = 0
+    missed_high[0, 20, 10, 20] = 0
+    assert float(soft_iou(missed_band, g, weight=weights[3])) < float(soft_iou(missed_high, g, weight=weights[3]))
+
+
 def test_two_steps_and_resume_for_one_equal_three_steps(dataset: Path, trained: Path, tmp_path: Path) -> None:
     first = tmp_path / "resumed"
     train(dataset, "tiny", first, fast_config(max_steps=2))
