@@ -4,13 +4,15 @@ StereoVoxelNet matches features at 1/4 of its input resolution, so a surface at 
 d = (fx / 4) * baseline / z feature columns between the views. Below about one column the cost volume cannot tell
 depths apart and the network can place such a surface only from monocular cues; SGBM matches at full resolution
 with 1/16-pixel steps. This script splits the ROI along its depth axis (camera z) at the depths where the
-network's feature disparity is 2 and 1 columns, and scores SGBM, the network (sparse decoder) and the constant
+network's feature disparity is 2 and 1 columns, and at the near range the robot acts on (`--near-m`, 2 m as
+`trial.score_range_m`), and scores SGBM, the network (sparse decoder) and the constant
 prior in each band on the same test frames, per octree level: the IoU of the voxels whose centres lie in the band,
 pooled over frames (sum of intersections / sum of unions: a band empty in one frame adds nothing, where the
 per-frame smoothed IoU of `simnav eval` would count it as a perfect 1); and the share of the ground truth's
 occupied 64^3 voxels in each band.
 
     python benchmarks/depth_bands.py --data /work/data/sim [--num 300] [--checkpoint CKPT] [--threads 2]
+                                     [--near-m 2.0]
 """
 
 from __future__ import annotations
@@ -41,13 +43,15 @@ def main(argv: list[str] | None = None) -> int:
 def run(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_split_arguments(parser, "test")
+    parser.add_argument("--near-m", type=float, default=2.0, help="edge of the near band (m, camera z)")
     args = parser.parse_args(argv)
     dataset, camera, grid, checkpoint, network = sparse_network_on_split(args)
     root = dataset.root
     config = network.model.config
     column_m = config.fx_px / FEATURE_STRIDE * config.baseline_m  # feature disparity (columns) x depth (m)
     far_m = grid.min_m[2] + grid.n_voxels * grid.voxel_size_m
-    edges = [grid.min_m[2], column_m / 2, column_m, far_m]
+    edges = sorted({float(grid.min_m[2]), args.near_m, column_m / 2, column_m, far_m})
+    edges = [e for e in edges if grid.min_m[2] <= e <= far_m]
     methods = {"SGBM pipeline": SgbmPerceiver(grid, SgbmConfig()), "StereoVoxelNet (sparse)": network,
                "constant prior": fit_prior(root, grid, False, False)}
     masks = [band_masks(grid.centres(level)[0, 0, :, 2], edges) for level in range(1, NUM_LEVELS + 1)]
