@@ -121,3 +121,23 @@ def test_every_tune_file_loads(preset: Path):
     from simnav.trials.tune import load_tune
 
     load_tune(preset)
+
+
+@pytest.mark.parametrize("text, value", [("1e-6", 1e-6), ("1.0e12", 1e12), ("-2E3", -2000.0), ("+.5e1", 5.0)])
+def test_numbers_with_an_exponent_parse_as_numbers(text, value):
+    # YAML 1.1 reads "1e-6" (no dot) as a string; users write numbers like that.
+    assert parse_override(f"a.b={text}") == {"a": {"b": value}}
+
+
+def test_exponent_numbers_reach_the_config_from_overrides_and_files(tmp_path):
+    path = tmp_path / "exp.yaml"
+    path.write_text("camera:\n  far_m: 1.5e1\n")
+    cfg = load_config(files=[path], overrides=["camera.near_m=1e-2"])
+    assert (cfg.camera.near_m, cfg.camera.far_m) == (0.01, 15.0)
+
+
+def test_a_config_file_that_is_not_utf8_is_one_clear_error(tmp_path):
+    path = tmp_path / "latin1.yaml"
+    path.write_bytes("camera:\n  renderer: tiny  # caméra\n".encode("latin-1"))
+    with pytest.raises(ConfigError, match="not UTF-8 text; save it as UTF-8"):
+        load_config(files=[path])

@@ -15,7 +15,7 @@ from tqdm import tqdm
 
 from simnav.config import SimnavConfig, save_config
 from simnav.errors import PoseError
-from simnav.io import atomic_write_bytes
+from simnav.io import atomic_write_bytes, finite_json
 from simnav.sim.scene import check_pose_in_bounds, open_scene
 from simnav.sim.world_sources import resolve_world
 from simnav.sim.world_spec import WorldSpec
@@ -98,11 +98,13 @@ def run_trial(world: str | WorldSpec, cfg: SimnavConfig, out_dir: Path | str, vi
     metrics["perception"] = cfg.perception.backend
     metrics["early_exit"] = cfg.early_exit.policy
     metrics["seed"] = cfg.seed
-    atomic_write_bytes(out_dir / "metrics.json", json.dumps(metrics, indent=2).encode())
     title = f"{spec.name}: {outcome}, {len(loop.events)} collisions, {loop.now:.1f} s"
     plot_trajectory(out_dir / "trajectory.png", loop.records, obstacles, extent, spec.start, spec.goal_xy,
                     loop.tolerance, loop.events, title,
                     np.asarray(spec.reference_path_xy) if spec.reference_path_xy else None)
     plot_compute(out_dir / "compute.png", loop.records, f"{spec.name}: {cfg.perception.backend}, "
                                                          f"early exit {cfg.early_exit.policy}")
+    # metrics.json is the done marker of a sweep's trial: written last, once every other file exists. Strict
+    # JSON: an undefined figure (min_clearance_m in a world without obstacles is infinite) is null.
+    atomic_write_bytes(out_dir / "metrics.json", json.dumps(finite_json(metrics), indent=2).encode())
     return TrialResult(out_dir, metrics)

@@ -106,6 +106,19 @@ def parse_worlds_and_seeds(data: dict[str, Any], where: str) -> tuple[list[str],
     return worlds, seeds
 
 
+def folder_name(value: object, where: str) -> str:
+    """A sweep or study `name`, which names its results folder: one plain path component.
+
+    Raises:
+        ConfigError: a name that is empty, holds a path separator, or is `.` or `..` (it would write elsewhere).
+    """
+    name = str(value)
+    if not name or "/" in name or "\\" in name or name in (".", "..") or "\0" in name:
+        raise ConfigError(f"{where}: name {name!r} must be a plain folder name (no '/', '\\' or '..'); "
+                          f"it names the results folder")
+    return name
+
+
 def load_sweep(path: Path | str) -> SweepSpec:
     """Read and check a sweep file (structure only; `validate_sweep` checks every trial's config and world).
 
@@ -130,7 +143,7 @@ def load_sweep(path: Path | str) -> SweepSpec:
     for c in data.get("configs") or []:
         candidate = Path(c)
         configs.append(str(candidate if candidate.is_file() or candidate.is_absolute() else base / candidate))
-    return SweepSpec(name=str(data.get("name", path.stem)), configs=tuple(configs),
+    return SweepSpec(name=folder_name(data.get("name", path.stem), f"sweep {path}"), configs=tuple(configs),
                      overrides=tuple(str(o) for o in data.get("set") or []),
                      grid={k: tuple(v) for k, v in grid.items()}, worlds=tuple(worlds), seeds=tuple(seeds))
 

@@ -45,7 +45,14 @@ from simnav.config import SimnavConfig, load_config, parse_override, read_yaml_m
 from simnav.errors import ConfigError
 from simnav.io import atomic_write_bytes
 from simnav.trials.ray_executor import MissingExtraError
-from simnav.trials.sweep import SweepSpec, parse_worlds_and_seeds, run_sweep, sweep_jobs, validate_sweep
+from simnav.trials.sweep import (
+    SweepSpec,
+    folder_name,
+    parse_worlds_and_seeds,
+    run_sweep,
+    sweep_jobs,
+    validate_sweep,
+)
 
 log = logging.getLogger(__name__)
 
@@ -182,7 +189,7 @@ def load_tune(path: Path | str) -> TuneSpec:
     for c in data.get("configs") or []:
         candidate = Path(c)
         configs.append(str(candidate if candidate.is_file() or candidate.is_absolute() else path.parent / candidate))
-    spec = TuneSpec(name=str(data.get("name", path.stem)), configs=tuple(configs),
+    spec = TuneSpec(name=folder_name(data.get("name", path.stem), f"tune file {path}"), configs=tuple(configs),
                     overrides=tuple(str(o) for o in data.get("set") or []),
                     params=tuple(_parse_param(path, str(k), v) for k, v in params.items()), worlds=tuple(worlds),
                     seeds=tuple(seeds), trials=trials, sampler=sampler, seed=seed)
