@@ -11,6 +11,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from simnav.errors import ConfigError
+
 
 @contextlib.contextmanager
 def atomic_output_dir(out_dir: Path | str) -> Iterator[Path]:
@@ -34,6 +36,54 @@ def atomic_output_dir(out_dir: Path | str) -> Iterator[Path]:
             if target.is_dir():
                 shutil.rmtree(target)
             os.replace(item, target)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def check_output_dir(out_dir: Path | str, what: str = "--out") -> Path:
+    """Refuse an output folder that cannot be made or written, before any work is done.
+
+    Raises:
+        ConfigError: `out_dir` is a file, or it (or the nearest existing folder above it) is not writable.
+    """
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ConfigError(f"{what} {out_dir}: is a file, not a folder; name a folder")
+    existing = out_dir
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise ConfigError(f"{what} {out_dir}: {existing} is a file, not a folder; name a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ConfigError(f"{what} {out_dir}: {existing} is not writable; choose a folder you can write to")
+    return out_dir
+
+
+@contextlib.contextmanager
+def replaced_output_dir(out_dir: Path | str) -> Iterator[Path]:
+    """Yield a staging folder that replaces `out_dir` as a whole only if the block succeeds.
+
+    For outputs that are one run (a trial's folder): a folder never holds files of two runs, and an interrupted
+    or failed run leaves `out_dir` as it was (an earlier complete run, or nothing). The staging folder sits next
+    to `out_dir`, so the swap is two renames.
+
+    Raises:
+        NotADirectoryError: `out_dir` exists and is not a folder.
+    """
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise NotADirectoryError(f"{out_dir} is a file, not a folder")
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.tmp-"))
+    try:
+        yield staging
+        old = None
+        if out_dir.exists():
+            old = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.old-"))
+            os.replace(out_dir, old / out_dir.name)
+        os.replace(staging, out_dir)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
 

@@ -9,13 +9,14 @@ import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
 from simnav.config import SimnavConfig, save_config
 from simnav.errors import PoseError
-from simnav.io import atomic_write_bytes, finite_json
+from simnav.io import atomic_write_bytes, check_output_dir, finite_json, replaced_output_dir
 from simnav.sim.scene import check_pose_in_bounds, open_scene
 from simnav.sim.world_sources import resolve_world
 from simnav.sim.world_spec import WorldSpec
@@ -63,16 +64,24 @@ def run_trial(world: str | WorldSpec, cfg: SimnavConfig, out_dir: Path | str, vi
     Returns:
         The output folder and the metrics.
     """
-    out_dir = Path(out_dir)
+    out_dir = check_output_dir(out_dir)
     spec = resolve_world(world) if isinstance(world, str) else world
     cfg.trial.physics_steps_per_tick(cfg.physics.rate_hz)
     validate_goal(spec, spec.goal_xy)
     agent = agent if agent is not None else load_agent(cfg.trial.agent, cfg)
+    # The folder holds one run: built aside and swapped in whole when complete, so an interrupted run leaves the
+    # previous one (or nothing) and never a mix of two.
+    with replaced_output_dir(out_dir) as work_dir:
+        metrics = _run_into(spec, cfg, work_dir, video, agent)
+    return TrialResult(out_dir, metrics)
+
+
+def _run_into(spec: WorldSpec, cfg: SimnavConfig, out_dir: Path, video: bool, agent: Agent) -> dict[str, Any]:
+    """The trial itself, writing every output file into `out_dir`; returns the metrics."""
     with open_scene(spec, cfg) as scene:
         if scene.world.distance_xy(np.asarray([spec.goal_xy], dtype=float))[0] <= 0.0:
             raise PoseError(f"goal {spec.goal_xy} of world '{spec.name}' lies inside an obstacle; move the goal")
         obstacles, extent = ground_truth_grid(scene.world.distance_xy, spec.bounds_xy)
-        out_dir.mkdir(parents=True, exist_ok=True)
         save_config(cfg, out_dir / "config.yaml")
         writer = StepWriter(out_dir / "steps.csv")
         clip = TrialVideo(out_dir / "trial.mp4", cfg.trial.control_rate_hz, obstacles, extent) if video else None
@@ -107,4 +116,4 @@ def run_trial(world: str | WorldSpec, cfg: SimnavConfig, out_dir: Path | str, vi
     # metrics.json is the done marker of a sweep's trial: written last, once every other file exists. Strict
     # JSON: an undefined figure (min_clearance_m in a world without obstacles is infinite) is null.
     atomic_write_bytes(out_dir / "metrics.json", json.dumps(finite_json(metrics), indent=2).encode())
-    return TrialResult(out_dir, metrics)
+    return metrics

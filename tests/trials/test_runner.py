@@ -147,3 +147,37 @@ def test_goal_inside_an_obstacle_or_outside_the_world_is_refused(tmp_path, fast_
         run_trial(outside, fast_config(), tmp_path / "b", agent=ConstantAgent(Twist()))
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
     assert math.isfinite(world.timeout_s)
+
+
+class InterruptedAgent(ConstantAgent):
+    """Drives, then is stopped as by Ctrl-C at a given tick."""
+
+    def act(self, frame, odometry):
+        if self.ticks == self.fail_at_tick:
+            raise KeyboardInterrupt
+        return super().act(frame, odometry)
+
+
+def test_an_interrupted_trial_leaves_the_previous_run_in_its_folder_whole(tmp_path, fast_config):
+    out = tmp_path / "t"
+    first = run_trial(open_world(), fast_config("trial.latency=none", "trial.timeout_s=2", "seed=0"), out,
+                      agent=ConstantAgent(Twist(0.3, 0.0)))
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    with pytest.raises(KeyboardInterrupt):
+        run_trial(open_world(), fast_config("trial.latency=none", "trial.timeout_s=2", "seed=7"), out,
+                  agent=InterruptedAgent(Twist(0.3, 0.0), fail_at_tick=5))
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert first.metrics["seed"] == 0 and json.loads((out / "metrics.json").read_text())["seed"] == 0
+    assert [p.name for p in tmp_path.iterdir()] == ["t"]  # no staging folder left behind
+    # A complete second run replaces the first as a whole.
+    run_trial(open_world(), fast_config("trial.latency=none", "trial.timeout_s=2", "seed=7"), out,
+              agent=ConstantAgent(Twist(0.3, 0.0)))
+    assert json.loads((out / "metrics.json").read_text())["seed"] == 7
+
+
+def test_an_output_path_that_is_a_file_is_refused_before_the_trial(tmp_path, fast_config):
+    target = tmp_path / "taken"
+    target.write_text("not a folder")
+    with pytest.raises(ConfigError, match="is a file, not a folder"):
+        run_trial(open_world(), fast_config(), target, agent=ConstantAgent(Twist()))
+    assert target.read_text() == "not a folder"
