@@ -13,6 +13,7 @@ from pathlib import Path
 
 from simnav.config import SimnavConfig, load_config
 from simnav.errors import SimnavError
+from simnav.io import check_output_dir
 from simnav.types import Pose2D
 
 
@@ -48,11 +49,18 @@ def resolve_config(args: argparse.Namespace) -> SimnavConfig:
     return load_config(SimnavConfig, [Path(p) for p in args.config], overrides)
 
 
+def check_workers(workers: int) -> None:
+    """Refuse a worker count below one."""
+    if workers < 1:
+        raise UsageError(f"--workers {workers}: use at least 1 worker process")
+
+
 def cmd_render(args: argparse.Namespace) -> int:
     """Render a world through the robot's eyes."""
     from simnav.sim.snapshot import render_snapshot
 
     cfg = resolve_config(args)
+    check_output_dir(args.out)
     pose = parse_pose(args.pose) if args.pose else None
     paths, perceived = render_snapshot(args.world, Path(args.out), cfg, pose, args.perception)
     for p in perceived:
@@ -126,6 +134,8 @@ def cmd_gen_data(args: argparse.Namespace) -> int:
     if args.num is not None:
         args.overrides.append(f"data.num_samples={args.num}")
     cfg = resolve_config(args)
+    check_output_dir(args.out)
+    check_workers(args.workers)
     result = generate_dataset(cfg, Path(args.out), workers=args.workers, progress=not args.no_progress)
     print(f"{result.out_dir}: {result.num_samples} samples (" + ", ".join(f"{k} {v}" for k, v in
           result.splits.items()) + f"); rendered {result.generated} now at {result.samples_per_s:.2f} samples/s, "
@@ -138,7 +148,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from simnav.trials.sweep import load_sweep, run_sweep, sweep_jobs
 
     spec = load_sweep(Path(args.sweep))
-    out = Path(args.out) if args.out else Path("results") / "sweeps" / spec.name
+    out = check_output_dir(args.out if args.out else Path("results") / "sweeps" / spec.name)
+    check_workers(args.workers)
     result = run_sweep(spec, out, workers=args.workers, progress=not args.no_progress, executor=args.executor,
                        address=args.address, summary_only=args.summary_only)
     print((out / "summary.md").read_text())
@@ -154,7 +165,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
     from simnav.trials.tune import load_tune, run_tune
 
     spec = load_tune(Path(args.tune))
-    out = Path(args.out) if args.out else Path("results") / "tune" / spec.name
+    out = check_output_dir(args.out if args.out else Path("results") / "tune" / spec.name)
+    check_workers(args.workers)
     result = run_tune(spec, out, n_trials=args.trials, storage=args.storage, workers=args.workers,
                       progress=not args.no_progress)
     print(result.markdown)
@@ -179,6 +191,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         return 0
     if not args.data or not args.out:
         raise UsageError("simnav train needs --data DIR and --out DIR (or --export-from CKPT --export PATH)")
+    check_output_dir(args.out)
     base = config_from_dict(load_training_state(args.resume)["training_config"]) if args.resume else None
     overrides = list(args.overrides)
     if args.epochs is not None:
@@ -207,6 +220,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from simnav.training.evaluate import evaluate
 
     cfg = resolve_config(args)
+    check_output_dir(args.out)
+    if args.num is not None and args.num < 1:
+        raise UsageError(f"--num {args.num}: evaluate at least one frame (leave --num out for the whole split)")
     report = evaluate(args.data, args.out, split=args.split, checkpoint=args.checkpoint, num=args.num,
                       skip_bad=args.skip_bad, sgbm=cfg.perception.sgbm, threads=cfg.perception.threads,
                       allow_incomplete=args.allow_incomplete, progress=not args.no_progress)

@@ -97,3 +97,33 @@ def test_trial_rejects_unknown_backend_before_running(tmp_path: Path, capsys):
     assert run(["trial", "--perception", "lidar", "--out", str(tmp_path / "t")]) == 2
     assert "perception.backend" in capsys.readouterr().err
     assert not (tmp_path / "t").exists()
+
+
+@pytest.mark.parametrize("command, fragment", [
+    (["render", "--world", "office", *SMALL], "is a file, not a folder"),
+    (["trial", "--world", "office", "--perception", "oracle", *SMALL], "is a file, not a folder"),
+    (["eval", "--data", "no_such_dataset"], "is a file, not a folder"),
+    (["train", "--data", "no_such_dataset", "--model", "tiny"], "is a file, not a folder"),
+    (["gen-data", "--config", "configs/data/tiny.yaml"], "is a file, not a folder"),
+    (["sweep", "configs/sweeps/tiny.yaml"], "is a file, not a folder"),
+])
+def test_an_output_path_that_is_a_file_is_one_line_before_any_work(tmp_path: Path, capsys, command, fragment):
+    taken = tmp_path / "taken"
+    taken.write_text("keep me")
+    assert run([*command, "--out", str(taken)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert fragment in err and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert taken.read_text() == "keep me" and sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
+
+
+@pytest.mark.parametrize("command, fragment", [
+    (["eval", "--data", "d", "--num", "0"], "--num 0"),
+    (["eval", "--data", "d", "--num", "-1"], "--num -1"),
+    (["sweep", "configs/sweeps/tiny.yaml", "--workers", "0"], "--workers 0"),
+    (["gen-data", "--config", "configs/data/tiny.yaml", "--workers", "-1"], "--workers -1"),
+])
+def test_nonsense_counts_are_refused_in_one_line(tmp_path: Path, capsys, command, fragment):
+    assert run([*command, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert fragment in err and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
