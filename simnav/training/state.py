@@ -29,7 +29,7 @@ from simnav.config import replace, to_dict
 from simnav.errors import ConfigError
 from simnav.io import atomic_write_bytes
 from simnav.perception.stereovoxelnet import CheckpointError, StereoVoxelNetConfig, build_model, save_checkpoint
-from simnav.perception.stereovoxelnet.checkpoint import load_checkpoint, read_payload
+from simnav.perception.stereovoxelnet.checkpoint import load_checkpoint, read_payload, require_keys
 from simnav.types import CameraModel
 
 FORMAT = "simnav-train/1"
@@ -93,6 +93,11 @@ def _to_cpu(value: Any) -> Any:
     return value
 
 
+#: What the trainer and the export read from a training checkpoint.
+TRAINING_KEYS = ("model_config", "camera", "state_dict", "optimizer", "scheduler", "epoch", "batch_in_epoch", "step",
+                 "samples_seen", "rng", "training_config")
+
+
 def load_training_state(path: Path | str) -> dict[str, Any]:
     """Read a training checkpoint with the safe unpickler.
 
@@ -105,6 +110,7 @@ def load_training_state(path: Path | str) -> dict[str, Any]:
         found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
         hint = " (a weights-only checkpoint cannot be resumed)" if found == "simnav-stereovoxelnet/1" else ""
         raise CheckpointError(f"{path} is not a {FORMAT} training checkpoint (format {found!r}){hint}")
+    require_keys(payload, TRAINING_KEYS, path, "training checkpoint")
     return payload
 
 
@@ -200,6 +206,7 @@ def load_initial_weights(path: Path | str, model_config: StereoVoxelNetConfig) -
     path = Path(path)
     payload = read_payload(path, "initial weights")
     if isinstance(payload, dict) and payload.get("format") == FORMAT:
+        require_keys(payload, ("model_config", "state_dict"), path, "initial weights")
         check_same_model(stored_model_config(payload, path), model_config, path, "start from it with")
         return dict(payload["state_dict"])
     loaded = load_checkpoint(path, expected_config=model_config)

@@ -97,3 +97,32 @@ def test_the_default_network_on_another_camera_names_the_other_backends():
     with pytest.raises(CheckpointError, match="another camera.*--perception sgbm") as err:
         StereoVoxelNetPerceiver.from_config(cfg)
     assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize("missing", ["model_config", "camera", "state_dict"])
+def test_a_checkpoint_missing_an_entry_names_it(saved, tmp_path, missing):
+    path = saved[0]
+    payload = torch.load(path, weights_only=True)
+    del payload[missing]
+    broken = tmp_path / "broken.pt"
+    torch.save(payload, broken)
+    with pytest.raises(CheckpointError, match=f"has no '{missing}' entry"):
+        load_checkpoint(broken)
+
+
+@pytest.mark.parametrize("missing", ["training_config", "optimizer", "state_dict"])
+def test_a_training_checkpoint_missing_an_entry_names_it(tmp_path, missing):
+    from simnav.training.state import FORMAT, load_initial_weights, load_training_state
+
+    cfg = tiny_config()
+    payload = {"format": FORMAT, "model_config": dataclasses.asdict(cfg), "camera": {}, "state_dict": {},
+               "optimizer": {}, "scheduler": {}, "epoch": 0, "batch_in_epoch": 0, "step": 0, "samples_seen": 0,
+               "rng": {}, "training_config": {}}
+    del payload[missing]
+    path = tmp_path / "state.pt"
+    torch.save(payload, path)
+    with pytest.raises(CheckpointError, match=f"has no '{missing}' entry"):
+        load_training_state(path)
+    if missing == "state_dict":
+        with pytest.raises(CheckpointError, match="has no 'state_dict' entry"):
+            load_initial_weights(path, cfg)

@@ -111,6 +111,22 @@ def read_payload(path: Path, what: str = "checkpoint") -> Any:
                               .splitlines()[0]) from None
 
 
+#: What a weights-only checkpoint must hold besides its format tag.
+CHECKPOINT_KEYS = ("model_config", "camera", "state_dict")
+
+
+def require_keys(payload: dict[str, Any], keys: tuple[str, ...], path: Path, what: str = "checkpoint") -> None:
+    """Refuse a checkpoint whose format tag is right but which lacks a key its loader reads.
+
+    Raises:
+        CheckpointError: naming the first missing key (one line).
+    """
+    missing = [k for k in keys if k not in payload]
+    if missing:
+        raise CheckpointError(f"{what} {path} has no {missing[0]!r} entry (incomplete or not written by simnav); "
+                              f"use a checkpoint that `simnav train` wrote")
+
+
 def load_checkpoint(path: Path | str, expected_camera: CameraModel | None = None,
                     expected_config: StereoVoxelNetConfig | None = None) -> Checkpoint:
     """Load a checkpoint and check that it fits the camera and model config of this run.
@@ -128,6 +144,7 @@ def load_checkpoint(path: Path | str, expected_camera: CameraModel | None = None
     payload = read_payload(path, "checkpoint")
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise CheckpointError(f"checkpoint {path} is not a {FORMAT} checkpoint")
+    require_keys(payload, CHECKPOINT_KEYS, path)
     try:
         stored = replace(StereoVoxelNetConfig(), **payload["model_config"])
         camera = CameraModel(**payload["camera"])
