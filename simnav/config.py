@@ -40,6 +40,10 @@ def spec(default: Any, *, ge: float | None = None, gt: float | None = None, le: 
 # ---------------------------------------------------------------------------------------------------------------
 
 
+#: Widest field of view a camera may have (degrees, along either image axis).
+MAX_FOV_DEG = 170.0
+
+
 @dataclass(frozen=True)
 class CameraConfig:
     """Intrinsics of the ZED2-like rectified stereo pair and its renderer.
@@ -59,6 +63,15 @@ class CameraConfig:
     near_m: float = spec(0.05, gt=0.0, doc="near clip plane (m); 0 gives NaN depth in pybullet")
     far_m: float = spec(20.0, gt=0.0, le=1000.0, doc="far clip plane (m); depth is far_m where nothing is hit")
     renderer: str = spec("tiny", choices=("tiny", "egl"))
+
+    def __post_init__(self) -> None:
+        # A pinhole camera sees less than 180 degrees; past 170 the renderer's images are meaningless.
+        for name, size in (("fx_px", self.width_px), ("fy_px", self.height_px)):
+            fov_deg = 2 * math.degrees(math.atan(size / (2 * getattr(self, name))))
+            if fov_deg > MAX_FOV_DEG:
+                raise ValueError(f"{name} {getattr(self, name):g} px gives a {fov_deg:.1f} degree field of "
+                                 f"view over {size} px (at most {MAX_FOV_DEG:g}); use a focal length of at least "
+                                 f"{size / (2 * math.tan(math.radians(MAX_FOV_DEG / 2))):.1f} px")
 
     def model(self) -> CameraModel:
         """The CameraModel these settings describe (principal point resolved)."""
@@ -138,7 +151,8 @@ class OccupancyConfig:
     """
 
     n_voxels: int = spec(64, choices=(8, 16, 32, 64, 128))
-    voxel_size_m: float = spec(0.1, gt=0.0, le=5.0)
+    voxel_size_m: float = spec(0.1, ge=0.01, le=5.0, doc="finest voxel edge (m); below 1 cm the 64^3 grid spans "
+                                                            "less than the robot")
     x_min_m: float = spec(-3.2)
     y_min_m: float = spec(-6.2)
     z_min_m: float = spec(0.0, ge=0.0)

@@ -141,3 +141,13 @@ def test_a_config_file_that_is_not_utf8_is_one_clear_error(tmp_path):
     path.write_bytes("camera:\n  renderer: tiny  # caméra\n".encode("latin-1"))
     with pytest.raises(ConfigError, match="not UTF-8 text; save it as UTF-8"):
         load_config(files=[path])
+
+
+@pytest.mark.parametrize("override, fragment", [
+    ("camera.fx_px=1.0e-6", "fx_px 1e-06 px gives a 180.0 degree field of view"),
+    ("camera.fy_px=10", "fy_px 10 px gives a"),
+    ("occupancy.voxel_size_m=1.0e-9", "occupancy.voxel_size_m: must be >= 0.01"),
+])
+def test_physically_meaningless_values_are_refused(override, fragment):
+    with pytest.raises(ConfigError, match=fragment):
+        load_config(overrides=[override])

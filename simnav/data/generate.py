@@ -476,7 +476,11 @@ def generate_dataset(cfg: SimnavConfig, out_dir: Path | str, workers: int = 1, p
     target = cfg.data.num_samples
     _prepare_folder(root, cfg)
     records = read_manifest(root, truncated_tail="repair")
-    target = max(target, max(records, default=-1) + 1)
+    recorded = max(records, default=-1) + 1
+    if recorded > target:
+        raise DatasetError(f"{root} already holds {recorded} samples, more than data.num_samples={target}; a "
+                           f"dataset only grows: pass --num {recorded} or more, or a new --out folder for a "
+                           f"smaller one")
     cfg = dataclasses.replace(cfg, data=dataclasses.replace(cfg.data, num_samples=target))
     save_config(cfg, root / CONFIG)
     write_json(root / CALIB, calibration(cfg))
