@@ -181,3 +181,24 @@ def test_an_output_path_that_is_a_file_is_refused_before_the_trial(tmp_path, fas
     with pytest.raises(ConfigError, match="is a file, not a folder"):
         run_trial(open_world(), fast_config(), target, agent=ConstantAgent(Twist()))
     assert target.read_text() == "not a folder"
+
+
+def test_a_lifted_network_drives_a_trial_with_early_exit(tmp_path, fast_config):
+    import yaml
+
+    from simnav.perception.stereovoxelnet import build_model, load_model_config, save_checkpoint
+
+    preset = tmp_path / "lifted-small.yaml"
+    preset.write_text(yaml.safe_dump({"architecture": "lifted", "input_height_px": 96, "input_width_px": 160,
+                                      "fx_px": 67.0, "baseline_m": 0.12, "n_voxels": 64, "voxel_size_m": 0.1,
+                                      "x_min_m": -3.2, "y_min_m": -6.2, "z_min_m": 0.0, "decoder": "sparse"}))
+    cfg = fast_config("occupancy.n_voxels=64", "occupancy.voxel_size_m=0.1", "perception.backend=stereovoxelnet",
+                      f"perception.model={preset}", f"perception.checkpoint={tmp_path / 'net.pt'}",
+                      "early_exit.policy=paper", "trial.latency=none", "trial.timeout_s=1.5")
+    model_cfg = load_model_config(preset)
+    save_checkpoint(tmp_path / "net.pt", build_model(model_cfg, seed=0), model_cfg, cfg.camera.model())
+    result = run_trial(open_world(), cfg, tmp_path / "t")
+    rows = read_steps(tmp_path / "t" / "steps.csv")
+    levels = {int(r["level"]) for r in rows}
+    assert result.metrics["outcome"] == "timeout" and levels <= {1, 2, 3, 4} and len(levels) > 1
+    assert all(float(r["macs"]) > 0 for r in rows)
