@@ -96,9 +96,11 @@ class SimStereoDataset(Dataset):
             records = read_manifest(self.root, truncated_tail="ignore")
             ids = [records[i].id for i in sorted(records) if records[i].split in splits]
         else:
-            raise DatasetError(f"{self.root}: incomplete dataset ({info.get('recorded_samples')} of "
-                               f"{info.get('num_samples')} samples); finish it with `simnav gen-data --config "
-                               f"{self.root / 'config.yaml'} --out {self.root}` or pass allow_incomplete")
+            recorded = len(read_manifest(self.root, truncated_tail="ignore"))  # what --verify counts
+            raise DatasetError(f"{self.root}: incomplete dataset ({recorded} of {info.get('num_samples')} samples); "
+                               f"finish it with `simnav gen-data --config {self.root / 'config.yaml'} --out "
+                               f"{self.root}`, or read it as it is (`simnav eval --allow-incomplete`, "
+                               f"`simnav train --set allow_incomplete=true`)")
         self.ids: list[str] = sorted(ids)
         if not self.ids:
             raise DatasetError(f"{self.root}: the {split} split holds no samples")
