@@ -1,6 +1,6 @@
 """Package layout that pyproject.toml cannot express alone.
 
-The shipped worlds and configs live at the top of the repository (architecture.md). A regular (non-editable)
+The shipped worlds and configs live at the top of the repository (README, Layout). A regular (non-editable)
 install copies them into the package as simnav/_share/worlds and simnav/_share/configs, where
 simnav.resources finds them; a source checkout or an editable install reads them in place.
 """

@@ -292,7 +292,7 @@ class TrialConfig:
 
 @dataclass(frozen=True)
 class CostmapConfig:
-    """2D costmaps built from camera-frame occupancy (defaults like the Jackal's move_base, see navigation-facts 2.3).
+    """2D costmaps built from camera-frame occupancy (defaults like the Jackal's move_base, docs/references.md [Jackal]).
 
     Cost values follow costmap_2d: 0 free, 1..252 inflated, 253 inscribed, 254 lethal, 255 unknown. Each cell
     keeps a log-odds occupancy: a hit adds `hit_log_odds`, a miss (free space seen in the field of view) adds
@@ -348,7 +348,7 @@ class GlobalPlannerConfig:
 class DwaConfig:
     """Dynamic Window Approach local planner (base_local_planner TrajectoryPlannerROS with dwa: true).
 
-    Defaults are the Jackal's move_base parameters (navigation-facts 2.3); limits may go up to the Jackal's
+    Defaults are the Jackal's move_base parameters (docs/references.md [Jackal]); limits may go up to the Jackal's
     hardware limits of 2.0 m/s and 4.0 rad/s. Scores are in metres (meter_scoring) plus `occdist_scale` x the
     0..254 footprint cost.
     """

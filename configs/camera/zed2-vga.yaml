@@ -1,6 +1,6 @@
 # ZED2 at full VGA (WVGA 672x376): fx = fy = 266 px (the HD720 factory focal length 532 px scaled by 1/2,
-# see navigation-facts.md section 3), principal point at the image centre, baseline 0.12 m; HFOV 103 degrees.
-# TinyRenderer draws a pair at this size in about 90 ms on 2 cores (environment-facts.md).
+# see docs/references.md [ZED2]), principal point at the image centre, baseline 0.12 m; HFOV 103 degrees.
+# TinyRenderer draws a pair at this size in about 90 ms on 2 cores (benchmarks/render.py).
 camera:
   width_px: 672
   height_px: 376

@@ -1,4 +1,4 @@
-# StereoVoxelNet as published, for DrivingStereo (paper Table I; facts file sections 2 and 7).
+# StereoVoxelNet as published, for DrivingStereo (paper Table I and the public DrivingStereo loader; docs/references.md).
 # Bottom-right 880x400 crop of the half-size DrivingStereo images, no resize, intrinsics of that camera.
 input_height_px: 400
 input_width_px: 880

@@ -1,5 +1,5 @@
 # Training preset for the sim model on a simnav dataset (simnav train --model sim --config sim).
-# Upstream's recipe (facts file section 10): Adam, lr 1e-3 constant, batch 4, the weighted soft-IoU loss over the
+# Upstream's recipe (the public training script, docs/references.md [SVN code]): Adam, lr 1e-3 constant, batch 4, the weighted soft-IoU loss over the
 # four levels, the sparse decoder gated by the ground truth (teacher forcing).
 #
 # On the 2 project cores one step of batch 4 at the sim preset's 224x128 input takes about 1.2 s alone

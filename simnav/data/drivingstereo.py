@@ -1,6 +1,6 @@
 """The public DrivingStereo layout, with occupancy ground truth made from its disparity maps as the paper does.
 
-The paper's recipe (StereoVoxelNet `VoxelDSDataset`, stereovoxelnet-facts.md section 7):
+The paper's recipe (StereoVoxelNet `VoxelDSDataset`, docs/references.md [SVN code]):
 1. left/right images (JPG, RGB) and the disparity PNG (uint16 / 256 = px) of each list-file line;
 2. crop the bottom-right 880x400 window (w - 880, h - 400, w, h); narrower images are right-padded with zeros to
    880 after normalisation. No resize, and the intrinsics are *not* adjusted for the crop (c_u stays 455.689);

@@ -29,8 +29,8 @@ def renderer_flag(renderer: str) -> int:
 
 def _load_egl(client: int) -> None:
     """Load pybullet's EGL renderer plugin into `client` so ER_BULLET_HARDWARE_OPENGL works headless."""
-    # The leading underscore matters: "eglRendererPlugin" without it resolves to a different build (see
-    # navigation-facts.md section 6).
+    # The leading underscore matters: "eglRendererPlugin" without it resolves to a different build (docs/references.md
+    # [pybullet]).
     loader = pkgutil.get_loader("eglRenderer")
     if loader is None or not hasattr(loader, "get_filename"):
         raise SimnavError("renderer 'egl': pybullet's eglRenderer module is not installed; use renderer 'tiny'")

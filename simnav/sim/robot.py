@@ -36,7 +36,7 @@ WHEEL_JOINTS: tuple[str, ...] = ("front_left_wheel", "rear_left_wheel", "front_r
 
 @dataclass(frozen=True)
 class JackalGeometry:
-    """Dimensions and masses of the Jackal (jackal_description, navigation-facts.md section 2.1).
+    """Dimensions and masses of the Jackal (jackal_description, docs/references.md [Jackal]).
 
     Lengths in metres, masses in kg, inertias in kg m^2 about the link's centre of mass.
     """

@@ -1,4 +1,4 @@
-"""The training loss: a weighted soft IoU over the octree levels (the public code's `model_loss`, facts file §5).
+"""The training loss: a weighted soft IoU over the octree levels (the public code's `model_loss`, docs/references.md).
 
     IoU_l = (sum p*g + 1) / (sum (p + g - p*g) + 1),   loss = sum_l w_l * (1 - IoU_l)
 

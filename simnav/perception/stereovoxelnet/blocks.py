@@ -1,7 +1,7 @@
 """2D building blocks: MobileStereoNet's mobile residual blocks, the halved feature extractor, channel reduction.
 
 Shapes are (B, C, H, W). All convolutions are bias-free and followed by BatchNorm unless stated otherwise,
-as in MobileStereoNet (facts file section 1).
+as in MobileStereoNet (docs/references.md [MSNet]).
 """
 
 from __future__ import annotations

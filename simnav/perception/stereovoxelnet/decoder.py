@@ -3,7 +3,7 @@
 Grids are indexed [b, ix, iy, iz] (simnav.voxels convention: x right, y down, z forward); the 3D conv axes
 (D, H, W) are (x, y, z).
 
-Trunk (all convs bias-free, each followed by BN3d + ReLU; facts file section 4):
+Trunk (all convs bias-free, each followed by BN3d + ReLU; docs/references.md [SVN code]):
     deconv1  ConvT(128->64, k5, s2)      ; Conv(64->64, k2)   1 -> 5 -> 4
     deconv2  ConvT(64->32, k5, s2, p1)   ; Conv(32->32, k2)   -> 9 -> 8      head1: 1x1 Conv(32->1) + sigmoid = level 1
     deconv3  ConvT(32->16, k6, s2, p1)   ; Conv(16->16, k3)   -> 18 -> 16    head2 (16->1) = level 2
