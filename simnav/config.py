@@ -292,7 +292,7 @@ class TrialConfig:
 
 @dataclass(frozen=True)
 class CostmapConfig:
-    """2D costmaps built from camera-frame occupancy (defaults like the Jackal's move_base, docs/references.md [Jackal]).
+    """2D costmaps built from camera-frame occupancy (defaults: the Jackal's move_base, docs/references.md).
 
     Cost values follow costmap_2d: 0 free, 1..252 inflated, 253 inscribed, 254 lethal, 255 unknown. Each cell
     keeps a log-odds occupancy: a hit adds `hit_log_odds`, a miss (free space seen in the field of view) adds

@@ -14,7 +14,7 @@ from pathlib import Path
 from simnav.config import deep_merge, load_config, parse_override, read_yaml_mapping, replace, spec
 from simnav.resources import preset_path
 
-#: Loss weight per octree level, coarse (8^3) to fine (64^3): the paper's weighted IoU loss (docs/references.md [SVN code]).
+#: Loss weight per octree level, coarse (8^3) to fine (64^3): the paper's weighted IoU loss (docs/references.md).
 PAPER_LEVEL_WEIGHTS = (0.30, 0.27, 0.23, 0.20)
 
 

@@ -18,7 +18,7 @@ def test_dvox_drivingstereo_matches_paper_code():
 
 
 def test_dvox_own_robot_variant_drops_smallest():
-    # The paper's ZED2 dataset (docs/references.md [SVN code]): f 365.68, b 0.12, 0.1 m voxels, alpha 2, smallest dropped.
+    # The paper's ZED2 dataset (docs/references.md): f 365.68, b 0.12, 0.1 m voxels, alpha 2, smallest dropped.
     assert voxel_disparities(365.68, 0.12, 0.1, 2, 0.0, 6.4, drop_smallest=True) == [3, 4, 5, 6, 7, 8, 10, 12, 16,
                                                                                      22, 37]
 
