@@ -5,8 +5,8 @@ parameters and CPU milliseconds per frame, written as results.md and results.jso
 has a train split, is the constant prior (simnav.training.prior): the grid of where training samples are usually
 occupied, the same for every frame; a method has to beat it to be using its images. Conventions (the public
 code's test.py, docs/references.md): IoU per sample on binary grids with +1 smoothing, averaged over samples;
-Chamfer distance in m^2
-(squared nearest-neighbour distances, mean per cloud, both directions summed) over the voxel centres, averaged
+Chamfer distance in m^2 (squared nearest-neighbour distances, mean per cloud, both directions summed) over the
+voxel centres, averaged
 over the samples where it is defined; a sample with exactly one empty cloud has no CD and is counted instead.
 Because that mean runs over other frames for each method (a method that predicts nothing where there is nothing
 gains zeros; one that predicts nothing in a hard frame drops it), each level also gets a CD over the shared
