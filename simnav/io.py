@@ -14,6 +14,27 @@ from typing import Any
 from simnav.errors import ConfigError
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def staging_dir(parent: Path, prefix: str) -> Path:
+    """A new hidden folder in `parent` with the permissions a plain mkdir gives (mkdtemp alone gives 0700)."""
+    path = Path(tempfile.mkdtemp(dir=parent, prefix=prefix))
+    path.chmod(0o777 & ~_umask())
+    return path
+
+
+def staging_file(parent: Path, prefix: str, suffix: str = "") -> Path:
+    """A new hidden empty file in `parent` with the permissions a plain open gives (mkstemp alone gives 0600)."""
+    fd, name = tempfile.mkstemp(dir=parent, prefix=prefix, suffix=suffix)
+    os.fchmod(fd, 0o666 & ~_umask())
+    os.close(fd)
+    return Path(name)
+
+
 @contextlib.contextmanager
 def atomic_output_dir(out_dir: Path | str) -> Iterator[Path]:
     """Yield a staging folder whose files are moved into `out_dir` only if the block succeeds.
@@ -23,7 +44,7 @@ def atomic_output_dir(out_dir: Path | str) -> Iterator[Path]:
     """
     out_dir = Path(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.tmp-"))
+    staging = staging_dir(out_dir.parent, f".{out_dir.name}.tmp-")
     try:
         yield staging
         if not out_dir.exists():
@@ -74,12 +95,12 @@ def replaced_output_dir(out_dir: Path | str) -> Iterator[Path]:
     if out_dir.exists() and not out_dir.is_dir():
         raise NotADirectoryError(f"{out_dir} is a file, not a folder")
     out_dir.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.tmp-"))
+    staging = staging_dir(out_dir.parent, f".{out_dir.name}.tmp-")
     try:
         yield staging
         old = None
         if out_dir.exists():
-            old = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.old-"))
+            old = staging_dir(out_dir.parent, f".{out_dir.name}.old-")
             os.replace(out_dir, old / out_dir.name)
         os.replace(staging, out_dir)
         if old is not None:
@@ -103,9 +124,9 @@ def atomic_write_bytes(path: Path | str, data: bytes) -> None:
     """Write `data` to `path` through a temporary file in the same folder and a rename."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.tmp-")
+    tmp = staging_file(path.parent, f".{path.name}.tmp-")
     try:
-        with os.fdopen(fd, "wb") as fh:
+        with open(tmp, "wb") as fh:
             fh.write(data)
         os.replace(tmp, path)
     except BaseException:

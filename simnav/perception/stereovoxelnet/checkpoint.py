@@ -12,7 +12,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,6 +20,7 @@ import torch
 
 from simnav.config import replace, to_dict
 from simnav.errors import ConfigError, SimnavError
+from simnav.io import staging_file
 from simnav.perception.stereovoxelnet.model_config import StereoVoxelNetConfig
 from simnav.perception.stereovoxelnet.network import Network, network_class
 from simnav.types import CameraModel
@@ -75,8 +75,7 @@ def save_checkpoint(path: Path | str, model: Network, config: StereoVoxelNetConf
         "state_dict": {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()},
         "extra": dict(extra or {}),
     }
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".pt")
-    os.close(fd)
+    tmp = staging_file(path.parent, ".tmp-", ".pt")
     try:
         torch.save(payload, tmp)
         os.replace(tmp, path)
