@@ -609,12 +609,12 @@ def deep_merge(base: dict[str, Any], update: dict[str, Any]) -> dict[str, Any]:
     return merged
 
 
-class _NumberLoader(yaml.SafeLoader):
+class NumberLoader(yaml.SafeLoader):
     """The safe loader with YAML 1.2 floats: `1e-6` and `1.0e12` are numbers (YAML 1.1 reads them as strings)."""
 
 
-_NumberLoader.yaml_implicit_resolvers = {k: list(v) for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
-_NumberLoader.add_implicit_resolver(
+NumberLoader.yaml_implicit_resolvers = {k: list(v) for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+NumberLoader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
     re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
     list("-+0123456789."),
@@ -623,7 +623,7 @@ _NumberLoader.add_implicit_resolver(
 
 def safe_load_yaml(text: str) -> Any:
     """`yaml.safe_load` that also reads exponent-only floats (`1e-6`) as numbers."""
-    return yaml.load(text, Loader=_NumberLoader)  # noqa: S506 - a subclass of SafeLoader
+    return yaml.load(text, Loader=NumberLoader)  # noqa: S506 - a subclass of SafeLoader
 
 
 def parse_override(text: str) -> dict[str, Any]:

@@ -127,3 +127,17 @@ def test_nonsense_counts_are_refused_in_one_line(tmp_path: Path, capsys, command
     err = capsys.readouterr().err.strip()
     assert fragment in err and len(err.splitlines()) == 1 and "Traceback" not in err
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("name, content", [
+    ("scene.yaml", "start: [0, 0, 0]\ngoal: [3, 0]  # d\xe9part\n"),
+    ("world.json", '{"name": "caf\xe9"}'),
+])
+def test_world_files_that_are_not_utf8_are_one_line(tmp_path: Path, capsys, name, content):
+    path = tmp_path / name
+    path.write_bytes(content.encode("latin-1"))
+    out = tmp_path / "out"
+    assert run(["render", "--world", str(path), "--out", str(out), *SMALL]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "not UTF-8" in err and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert not out.exists()

@@ -61,7 +61,9 @@ def load_barn_file(path: Path | str) -> WorldSpec:
     if not path.is_file():
         raise WorldError(f"BARN world file {path} not found")
     try:
-        data: dict[str, Any] = json.loads(path.read_text())
+        data: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise WorldError(f"BARN world file {path}: not UTF-8 text; save it as UTF-8") from None
     except json.JSONDecodeError as exc:
         raise WorldError(f"BARN world file {path}: malformed JSON at line {exc.lineno}; fix the syntax") from None
     if not isinstance(data, dict):

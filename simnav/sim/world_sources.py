@@ -15,6 +15,7 @@ from typing import Any
 
 import yaml
 
+from simnav.config import NumberLoader
 from simnav.errors import WorldError
 from simnav.resources import worlds_dir
 from simnav.sim.barn import load_barn_file, load_barn_world
@@ -76,7 +77,7 @@ class _Mapping(dict):
     key_lines: dict[Any, int]
 
 
-class _LineLoader(yaml.SafeLoader):
+class _LineLoader(NumberLoader):
     """A safe loader whose mappings record line numbers."""
 
 
@@ -144,7 +145,9 @@ def load_yaml_world(path: Path | str) -> WorldSpec:
     if not path.is_file():
         raise WorldError(f"world file {path} not found; pass an existing YAML scene or a shipped world name")
     try:
-        data = yaml.load(path.read_text(), Loader=_LineLoader)  # noqa: S506 - a SafeLoader subclass
+        data = yaml.load(path.read_text(encoding="utf-8"), Loader=_LineLoader)  # noqa: S506 - a SafeLoader subclass
+    except UnicodeDecodeError:
+        raise WorldError(f"world file {path}: not UTF-8 text; save it as UTF-8") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f":{mark.line + 1}" if mark else ""
