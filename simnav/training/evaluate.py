@@ -239,7 +239,10 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
     if evaluated == 0:
         raise DatasetError(f"dataset {root}: no frame of the {split} split could be read; first error: "
                            f"{skipped[0]['error'] if skipped else 'none'}")
-    methods = {name: {"label": LABELS[name], **tallies[name].summary(),
+    architecture = sparse.model.config.architecture
+    labels = {name: (label.replace("StereoVoxelNet", f"StereoVoxelNet ({architecture})")
+                     if name.startswith("network") else label) for name, label in LABELS.items()}
+    methods = {name: {"label": labels[name], **tallies[name].summary(),
                       "parameters": params if name.startswith("network") else None} for name in perceivers}
     shared_counts, shared_cd = shared_frames_cd(tallies, IMAGE_METHODS)
     for name, values in shared_cd.items():
