@@ -323,7 +323,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--data", required=True, help="dataset folder")
     ev.add_argument("--split", default="test", choices=("train", "val", "test", "all"), help="default: test")
     ev.add_argument("--checkpoint", default=None,
-                    help="weights-only checkpoint (default: simnav/weights/stereovoxelnet-sim.pt)")
+                    help="weights-only checkpoint (default: the shipped checkpoint of the default perception.model)")
     ev.add_argument("--num", type=int, default=None, help="frames, spread evenly over the split (default: all)")
     ev.add_argument("--out", required=True, help="folder for results.md and results.json")
     ev.add_argument("--skip-bad", action="store_true", help="skip (and list) missing or corrupted samples")

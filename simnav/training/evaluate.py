@@ -177,7 +177,7 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
         data_dir: a simnav dataset folder.
         out_dir: where results.md and results.json go (written atomically; created if needed).
         split: "train", "val", "test" or "all".
-        checkpoint: weights-only network checkpoint; None = the shipped simnav/weights/stereovoxelnet-sim.pt.
+        checkpoint: weights-only network checkpoint; None = the shipped one of the default `perception.model`.
         num: evaluate this many frames spread evenly over the split (None = all).
         skip_bad: a missing or corrupted sample is skipped and listed (else: DatasetError naming the file).
         sgbm: SGBM settings (default: simnav's SgbmConfig).
