@@ -214,9 +214,9 @@ class PerceptionConfig:
                         doc="stereovoxelnet: the shipped network (needs the default 448x256 camera); sgbm: the "
                             "classical pipeline; oracle: the renderer's true depth")
     checkpoint: str | None = spec(None, doc="StereoVoxelNet checkpoint path; None = the shipped one")
-    model: str = spec("sim", doc="StereoVoxelNet model preset (configs/models/NAME.yaml): the checkpoint must fit it; "
-                                 "with no checkpoint given, the preset's shipped one runs (sim: the paper's "
-                                 "architecture; lifted: simnav's geometric lifting)")
+    model: str = spec("lifted", doc="StereoVoxelNet model preset (configs/models/NAME.yaml): the checkpoint must fit "
+                                    "it; with no checkpoint given, the preset's shipped one runs (sim: the paper's "
+                                    "architecture; lifted: simnav's geometric lifting)")
     threads: int = spec(2, ge=1, le=256, doc="threads of the backend (torch intra-op, OpenCV); a sweep with "
                         "several workers sets cores // workers unless its `set` or grid names this key")
     sgbm: SgbmConfig = field(default_factory=SgbmConfig)
