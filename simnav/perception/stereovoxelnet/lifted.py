@@ -52,7 +52,7 @@ from simnav.perception.stereovoxelnet.lifting import (
     voxel_rays,
 )
 from simnav.perception.stereovoxelnet.macs import MacHooks, MacSink
-from simnav.perception.stereovoxelnet.model_config import StereoVoxelNetConfig
+from simnav.perception.stereovoxelnet.model_config import StereoVoxelNetConfig, check_image_pair
 from simnav.perception.stereovoxelnet.output import NetworkOutput
 from simnav.perception.stereovoxelnet.sparse_conv import (
     SparseVoxels,
@@ -305,7 +305,7 @@ class LiftedStereoNet(nn.Module):
             raise ValueError(f"max_level must be in 1..{NUM_LEVELS}, got {max_level}")
         if self.inference_optimized and self.training:
             raise RuntimeError("this network was folded by optimize_for_inference() and cannot train")
-        self._check_images(left, right)
+        check_image_pair(self.config, left, right)
         sink = MacSink()
         stage_ms: dict[str, float] = {}
         with self._mac_hooks.attached(sink):
@@ -324,13 +324,6 @@ class LiftedStereoNet(nn.Module):
             probs, active = self._decode(volume, half[:b], half[b:], max_level, masks, sink, stage_ms)
         matching = matching_volume(quarter[:b], quarter[b:], len(self.planes)) if keep_cost_volume else None
         return NetworkOutput(probs, dict(sink.macs), stage_ms, active, len(probs), matching)
-
-    def _check_images(self, left: torch.Tensor, right: torch.Tensor) -> None:
-        cfg = self.config
-        expected = (3, cfg.input_height_px, cfg.input_width_px)
-        if tuple(left.shape[1:]) != expected or left.shape != right.shape:
-            raise ValueError(f"expected left and right images of shape (B, {expected[0]}, {expected[1]}, "
-                             f"{expected[2]}), got {tuple(left.shape)} and {tuple(right.shape)}")
 
     def _lift_level3(self, left: torch.Tensor, right: torch.Tensor, sink: MacSink) -> torch.Tensor:
         """(B, 32, h, w) quarter maps -> E3 (B, HIDDEN, g3, g3, g3), the embedded matching of every voxel in view."""

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 from simnav.config import load_config, spec
 from simnav.perception.stereovoxelnet.lifting import PinholeRig
@@ -114,6 +114,18 @@ class StereoVoxelNetConfig:
     def grid(self) -> VoxelGridSpec:
         """The finest voxel grid this model predicts (camera optical frame)."""
         return VoxelGridSpec(self.n_voxels, self.voxel_size_m, self.x_min_m, self.y_min_m, self.z_min_m)
+
+
+def check_image_pair(config: StereoVoxelNetConfig, left: Any, right: Any) -> None:
+    """Refuse a stereo pair that is not two (B, 3, H, W) tensors of the config's input size.
+
+    Raises:
+        ValueError: naming the expected and the given shapes.
+    """
+    expected = (3, config.input_height_px, config.input_width_px)
+    if tuple(left.shape[1:]) != expected or left.shape != right.shape:
+        raise ValueError(f"expected left and right images of shape (B, {expected[0]}, {expected[1]}, "
+                         f"{expected[2]}), got {tuple(left.shape)} and {tuple(right.shape)}")
 
 
 class _Rig(Protocol):

@@ -25,7 +25,7 @@ from simnav.perception.stereovoxelnet.disparities import plane_disparities
 from simnav.perception.stereovoxelnet.encoder import Encoder
 from simnav.perception.stereovoxelnet.lifted import LiftedStereoNet
 from simnav.perception.stereovoxelnet.macs import MacHooks, MacSink
-from simnav.perception.stereovoxelnet.model_config import StereoVoxelNetConfig
+from simnav.perception.stereovoxelnet.model_config import StereoVoxelNetConfig, check_image_pair
 from simnav.perception.stereovoxelnet.output import NetworkOutput
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
@@ -108,7 +108,7 @@ class StereoVoxelNet(nn.Module):
         """
         if self.inference_optimized and self.training:
             raise RuntimeError("this network was folded by optimize_for_inference() and cannot train")
-        self._check_images(left, right)
+        check_image_pair(self.config, left, right)
         sink = MacSink()
         stage_ms: dict[str, float] = {}
         with self._mac_hooks.attached(sink):
@@ -127,7 +127,7 @@ class StereoVoxelNet(nn.Module):
         Returns:
             (B, P, H/4, W/4) matching scores per disparity plane (`plane_disparities` order).
         """
-        self._check_images(left, right)
+        check_image_pair(self.config, left, right)
         return self._cost_volume_of(left, right, MacSink(), {})
 
     def forward_from_volume(self, volume: torch.Tensor, max_level: int = 4,
@@ -153,13 +153,6 @@ class StereoVoxelNet(nn.Module):
         with self._mac_hooks.attached(sink):
             probs, active = self._decode(volume, max_level, masks, sink, stage_ms)
         return NetworkOutput(probs, dict(sink.macs), stage_ms, active, len(probs))
-
-    def _check_images(self, left: torch.Tensor, right: torch.Tensor) -> None:
-        cfg = self.config
-        expected = (3, cfg.input_height_px, cfg.input_width_px)
-        if tuple(left.shape[1:]) != expected or left.shape != right.shape:
-            raise ValueError(f"expected left and right images of shape (B, {expected[0]}, {expected[1]}, "
-                             f"{expected[2]}), got {tuple(left.shape)} and {tuple(right.shape)}")
 
     def _cost_volume_of(self, left: torch.Tensor, right: torch.Tensor, sink: MacSink,
                         stage_ms: dict[str, float]) -> torch.Tensor:
