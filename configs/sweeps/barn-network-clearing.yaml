@@ -7,7 +7,8 @@
 #   simnav sweep configs/sweeps/barn-network-clearing.yaml --workers 2
 name: barn-network-clearing
 configs: [../trials/barn.yaml]
-set: [trial.progress=false, early_exit.policy=always-full, perception.backend=stereovoxelnet,
+# The paper network (perception.model=sim), as in the README tables of this sweep.
+set: [perception.model=sim, trial.progress=false, early_exit.policy=always-full, perception.backend=stereovoxelnet,
       trial.score_perception=true]
 grid:
   costmap.miss_log_odds: [-0.4, -0.15, -0.05]

@@ -6,7 +6,8 @@
 #   simnav sweep configs/sweeps/barn-network-costmap.yaml --workers 2
 name: barn-network-costmap
 configs: [../trials/barn.yaml]
-set: [trial.progress=false, early_exit.policy=fixed, perception.backend=stereovoxelnet]
+# The paper network (perception.model=sim), as in the README tables of this sweep.
+set: [perception.model=sim, trial.progress=false, early_exit.policy=fixed, perception.backend=stereovoxelnet]
 grid:
   early_exit.fixed_level: [3, 4]
   costmap.occupancy_threshold: [0.5, 0.3]

@@ -11,7 +11,8 @@
 #   simnav sweep configs/sweeps/early-exit-study.yaml --workers 2
 name: early-exit-study
 configs: [../trials/barn.yaml]
-set: [trial.progress=false, perception.backend=stereovoxelnet, early_exit.skip_ticks_when_clear=2,
+# The paper network (perception.model=sim), as in the README tables of this sweep.
+set: [perception.model=sim, trial.progress=false, perception.backend=stereovoxelnet, early_exit.skip_ticks_when_clear=2,
       early_exit.refresh_distance_near_m=0.1, early_exit.refresh_yaw_rad=0.1, early_exit.max_skip_ticks=10]
 grid:
   early_exit.policy: [always-full, paper, motion]

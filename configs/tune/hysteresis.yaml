@@ -5,7 +5,8 @@
 # same --storage to share the work. Needs the trained network (perception.checkpoint or the shipped weights).
 name: hysteresis
 configs: [../trials/barn.yaml]
-set: [perception.backend=stereovoxelnet, early_exit.policy=hysteresis, trial.progress=false,
+# The paper network (perception.model=sim), as in the README tables of this sweep.
+set: [perception.model=sim, perception.backend=stereovoxelnet, early_exit.policy=hysteresis, trial.progress=false,
       trial.latency=measured]
 params:
   early_exit.clear_ticks_to_coarsen: {type: int, low: 1, high: 10}

@@ -5,7 +5,8 @@
 # Run it again to add trials to the same study (results/tune/motion/study.db). Needs the trained network.
 name: motion
 configs: [../trials/barn.yaml]
-set: [perception.backend=stereovoxelnet, early_exit.policy=motion, trial.progress=false, trial.latency=measured]
+# The paper network (perception.model=sim), as in the README tables of this sweep.
+set: [perception.model=sim, perception.backend=stereovoxelnet, early_exit.policy=motion, trial.progress=false, trial.latency=measured]
 params:
   early_exit.refresh_distance_m: {type: float, low: 0.05, high: 1.0}
   early_exit.refresh_distance_near_m: {type: float, low: 0.02, high: 0.5}
