@@ -223,6 +223,7 @@ def validate(model: StereoVoxelNet, dataset: torch.utils.data.Dataset, indices: 
     pred_empty = [0] * n_levels
     gt_empty = [0] * n_levels
     loss_sum, batches, samples = 0.0, 0, 0
+    options = loss_options(cfg, grid)
     try:
         with evaluating(model), torch.inference_mode():
             for batch in loader:
@@ -230,8 +231,7 @@ def validate(model: StereoVoxelNet, dataset: torch.utils.data.Dataset, indices: 
                     return None
                 out = forward_batch(model, batch, device)
                 grids = [g.to(device) for g in batch["voxel_grid"]]
-                loss_sum += float(octree_iou_loss(out.probabilities, grids, cfg.level_weights,
-                                                  **loss_options(cfg, grid)).total)
+                loss_sum += float(octree_iou_loss(out.probabilities, grids, cfg.level_weights, **options).total)
                 batches += 1
                 for b in range(len(batch["id"])):
                     pred = OccupancyPyramid(grid, tuple(p[b].float().cpu().numpy() for p in out.probabilities))

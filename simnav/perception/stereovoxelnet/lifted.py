@@ -20,8 +20,8 @@ sparse decoder that computes only below occupied voxels, and early exit through 
                             [that, x3 of the parent] -> 2 submanifold Conv3d k3 (16) -> head -> p4
 
 Why these choices (each measured or forced by these cores):
-- Features: a 2-stage CNN of about 60k parameters (0.75 GMAC for both images at 448x256). The paper's MobileNet
-  extractor costs about 60 ms for the pair at 448x256 on two cores, more than the whole SGBM pipeline.
+- Features: a 2-stage CNN of 46k parameters (0.78 GMAC for both images at 448x256; `simnav model-info`). The
+  paper's MobileNet extractor costs about 60 ms for the pair at 448x256 on two cores, more than the whole SGBM pipeline.
 - Correlation at every voxel's own depth span: K = 5 depth samples from the voxel's near face to its far face along
   the ray through its centre, so a surface inside the voxel peaks at one of them; no plane rounding.
 - The coarse levels pool the 32^3 lifting (a coarse voxel is occupied iff one of its 32^3 children is), so an
@@ -378,18 +378,18 @@ class LiftedStereoNet(nn.Module):
             stage_ms["decoder_l2"] = (time.perf_counter() - t0) * 1e3
         probs.append(p)
         active.append(p.numel())
-        parent_feats = x2.permute(0, 2, 3, 4, 1)
         parents = (self.decoder.mask(p, 2, masks) & area).nonzero()
+        # Each level's features at its parents: gathered from the dense 16^3 level, then carried along the sites.
+        up = x2.permute(0, 2, 3, 4, 1)[parents[:, 0], parents[:, 1], parents[:, 2], parents[:, 3]]
         for level in range(3, max_level + 1):
             with sink.in_stage(f"decoder_l{level}"):
                 t0 = time.perf_counter()
                 sites = children_sites(parents)
-                g = 2 * parent_feats.shape[1]
+                g = self.config.grid().level_size(level)
                 if level == 3:
                     own = volume.permute(0, 2, 3, 4, 1)[sites[:, 0], sites[:, 1], sites[:, 2], sites[:, 3]]
                 else:
                     own = self._lift_level4(half_left, half_right, sites, sink)
-                up = parent_feats[parents[:, 0], parents[:, 1], parents[:, 2], parents[:, 3]]
                 feats = torch.cat((own, up.repeat_interleave(8, dim=0)), dim=1)
                 block = self.level3 if level == 3 else self.level4
                 h, logits = block(SparseVoxels(sites, feats, b, g), sink)
@@ -402,11 +402,9 @@ class LiftedStereoNet(nn.Module):
             if level < max_level:
                 keep = self.decoder.mask(p, level, masks)[sites[:, 0], sites[:, 1], sites[:, 2], sites[:, 3]]
                 if self.decoder.mode == "dense":
-                    # Dense decodes every 64^3 voxel below a 32^3 voxel in view (about a quarter of the grid).
+                    # Dense decodes every 64^3 voxel below a 32^3 voxel in view (a third of the grid).
                     keep &= self.in_view3[sites[:, 1], sites[:, 2], sites[:, 3]]
-                parents = sites[keep]
-                parent_feats = h.new_zeros(b, g, g, g, HIDDEN).index_put(
-                    (sites[:, 0], sites[:, 1], sites[:, 2], sites[:, 3]), h)
+                parents, up = sites[keep], h[keep]
         return tuple(probs), tuple(active)
 
     @torch.inference_mode()
