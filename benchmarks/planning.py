@@ -29,7 +29,7 @@ from simnav.voxels import OccupancyPyramid, VoxelGridSpec, voxelize_points
 
 log = logging.getLogger("benchmarks.planning")
 
-# The BARN worlds ship beside the repository (see ../shared/data/barn/README.md).
+# The BARN worlds ship with the repository (worlds/barn/README.md).
 BARN = Path(__file__).resolve().parents[2] / "shared" / "data" / "barn"
 ROBOT_R_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 

@@ -1,5 +1,5 @@
 # The shipped `sim` preset with BatchNorm in the encoder (`encoder_norm: batch`), an experiment on why training
-# stalls (README, "Where training stalls"):
+# stalls (docs/results/paper-network.md, "Where training stalls"):
 #   simnav train --data /work/data/sim --model sim-bn --config sim --set lr=0.0003 --out /work/train/sim-bn3
 # Everything else is `sim.yaml` (its comments explain the values).
 input_height_px: 128

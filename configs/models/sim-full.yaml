@@ -7,7 +7,7 @@
 # - inference (benchmarks/network.py --model sim-full, channels_last, BN folded, sparse decoder): about 85 ms best
 #   case per frame (features 60, cost volume 16, encoder 1.5, decoder 6 ms); the dense decoder adds about 25 ms;
 # - training (benchmarks/train.py --model sim-full): about 0.65 samples/s at batch 4, so 10 epochs of the sim
-#   dataset's 15,536 training samples take about 66 h: a preset for a GPU (see README, Training).
+#   dataset's 15,536 training samples take about 66 h: a preset for a GPU (see docs/results/paper-network.md).
 input_height_px: 256
 input_width_px: 448
 fx_px: 188.0

@@ -7,7 +7,7 @@
 #   simnav sweep configs/sweeps/barn-network-clearing.yaml --workers 2
 name: barn-network-clearing
 configs: [../trials/barn.yaml]
-# The paper network (perception.model=sim), as in the README tables of this sweep.
+# The paper network (perception.model=sim), as in the tables of this sweep in docs/results/.
 set: [perception.model=sim, trial.progress=false, early_exit.policy=always-full, perception.backend=stereovoxelnet,
       trial.score_perception=true]
 grid:

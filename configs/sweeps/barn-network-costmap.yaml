@@ -6,7 +6,7 @@
 #   simnav sweep configs/sweeps/barn-network-costmap.yaml --workers 2
 name: barn-network-costmap
 configs: [../trials/barn.yaml]
-# The paper network (perception.model=sim), as in the README tables of this sweep.
+# The paper network (perception.model=sim), as in the tables of this sweep in docs/results/.
 set: [perception.model=sim, trial.progress=false, early_exit.policy=fixed, perception.backend=stereovoxelnet]
 grid:
   early_exit.fixed_level: [3, 4]

@@ -4,7 +4,7 @@
 #   simnav sweep configs/sweeps/barn-network.yaml --workers 2
 name: barn-network
 configs: [../trials/barn.yaml]
-# The paper network (perception.model=sim), as in the README tables of this sweep.
+# The paper network (perception.model=sim), as in the tables of this sweep in docs/results/.
 set: [perception.model=sim, trial.progress=false, early_exit.policy=always-full, trial.score_perception=true]
 grid:
   perception.backend: [stereovoxelnet]

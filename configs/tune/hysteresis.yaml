@@ -5,7 +5,7 @@
 # same --storage to share the work. Needs the trained network (perception.checkpoint or the shipped weights).
 name: hysteresis
 configs: [../trials/barn.yaml]
-# The paper network (perception.model=sim), as in the README tables of this sweep.
+# The paper network (perception.model=sim), as in the tables of this sweep in docs/results/.
 set: [perception.model=sim, perception.backend=stereovoxelnet, early_exit.policy=hysteresis, trial.progress=false,
       trial.latency=measured]
 params:

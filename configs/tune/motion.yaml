@@ -5,7 +5,7 @@
 # Run it again to add trials to the same study (results/tune/motion/study.db). Needs the trained network.
 name: motion
 configs: [../trials/barn.yaml]
-# The paper network (perception.model=sim), as in the README tables of this sweep.
+# The paper network (perception.model=sim), as in the tables of this sweep in docs/results/.
 set: [perception.model=sim, perception.backend=stereovoxelnet, early_exit.policy=motion, trial.progress=false, trial.latency=measured]
 params:
   early_exit.refresh_distance_m: {type: float, low: 0.05, high: 1.0}

@@ -4,7 +4,7 @@ With `freeze_front_end` a run keeps the feature extractor, channel reduction and
 weights and trains only the encoder and the octree decoder. Their input, the (P, h, w) cost volume of each
 sample, then never changes, so it is computed once and stored in the run folder; on the project's 2 CPU cores
 an encoder-and-decoder step sees 17-27x the samples per second of a whole one (benchmarks/train.py; the runs'
-logs), which is what a CPU run needs to see many epochs (README, "Training with a frozen front end").
+logs), which is what a CPU run needs to see many epochs (docs/usage.md, "Training").
 
 Files, per split, in `<run>/volume_cache/`:
     {split}-volumes.npy   float16 (N, P, h, w) cost volumes (a numpy memmap)

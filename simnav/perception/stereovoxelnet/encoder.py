@@ -3,9 +3,9 @@
 Upstream has no normalisation and no skip connections (it calls it UNet). `norm="batch"` (a simnav option, off by
 default) adds BatchNorm after the three convs and the first two linears, an experiment on why training stalls:
 from ground-truth plane volumes it learns the mapping from (column, disparity plane) to voxels faster
-(benchmarks/encoder_capacity.py), on images it has not helped so far (README, "Where training stalls"). The
-first linear layer's input size follows from the configured feature size h x w instead of upstream's hard-wired
-5376 (= 256 x 3 x 7 for 100 x 220).
+(benchmarks/encoder_capacity.py), on images it has not helped so far (docs/results/paper-network.md, "Where
+training stalls"). The first linear layer's input size follows from the configured feature size h x w instead
+of upstream's hard-wired 5376 (= 256 x 3 x 7 for 100 x 220).
 """
 
 from __future__ import annotations
