@@ -183,10 +183,14 @@ def cmd_train(args: argparse.Namespace) -> int:
     from simnav.training import export_weights, load_training_config, load_training_state, train
     from simnav.training.config import config_from_dict
 
+    if args.decision_threshold is not None and not 0.0 < args.decision_threshold < 1.0:
+        raise UsageError(f"--decision-threshold must be a probability in (0, 1), got {args.decision_threshold}")
+    if args.decision_threshold is not None and not args.export:
+        raise UsageError("--decision-threshold applies to the exported weights: give --export PATH too")
     if args.export_from:
         if not args.export:
             raise UsageError("--export-from CKPT needs --export PATH (the weights-only file to write)")
-        report = export_weights(args.export_from, args.export)
+        report = export_weights(args.export_from, args.export, decision_threshold=args.decision_threshold)
         print(f"wrote {report.path} ({report.size_bytes / 1e6:.1f} MB, step {report.step}, epoch {report.epoch})")
         return 0
     if not args.data or not args.out:
@@ -210,7 +214,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         print(f"stopped; continue with --resume {result.last_checkpoint}")
     if args.export:
         source = result.best_checkpoint or result.last_checkpoint
-        report = export_weights(source, args.export)
+        report = export_weights(source, args.export, decision_threshold=args.decision_threshold)
         print(f"exported {source} to {report.path} ({report.size_bytes / 1e6:.1f} MB)")
     return 130 if result.interrupted else 0
 
@@ -312,6 +316,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="afterwards write the weights-only checkpoint (best, else last) to PATH")
     tr.add_argument("--export-from", default=None, metavar="CKPT",
                     help="only export this training checkpoint to --export PATH (no training)")
+    tr.add_argument("--decision-threshold", type=float, default=None, metavar="P",
+                    help="fold this occupancy threshold into the exported lifted network, so its 0.5 means what "
+                         "P meant (choose P on validation frames: benchmarks/threshold.py)")
     tr.add_argument("--config", action="append", default=[], metavar="YAML",
                     help="a training preset (configs/training/NAME.yaml or a path); repeat to stack")
     tr.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",

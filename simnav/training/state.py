@@ -137,7 +137,7 @@ class ExportReport:
 
 
 def export_weights(training_checkpoint: Path | str, path: Path | str,
-                   extra: dict[str, Any] | None = None) -> ExportReport:
+                   extra: dict[str, Any] | None = None, decision_threshold: float | None = None) -> ExportReport:
     """Write the weights-only checkpoint that perception loads (simnav.perception.stereovoxelnet.save_checkpoint).
 
     No optimizer or RNG state: fp32 weights of the sim preset are about 15 MB. The training metadata
@@ -147,9 +147,13 @@ def export_weights(training_checkpoint: Path | str, path: Path | str,
         training_checkpoint: a "simnav-train/1" file (checkpoints/best.pt or last.pt of a run).
         path: output file, written atomically.
         extra: more metadata to store (JSON-like values).
+        decision_threshold: fold this occupancy threshold into the network's heads
+            (`LiftedStereoNet.move_decision_threshold`), so the exported network's 0.5 means what the trained
+            one's `decision_threshold` meant; recorded in the metadata. Lifted architecture only.
 
     Raises:
-        CheckpointError: the training checkpoint is unreadable or its weights do not fit its config.
+        CheckpointError: the training checkpoint is unreadable or its weights do not fit its config, or a
+            decision threshold is asked of an architecture without biased occupancy heads.
     """
     payload = load_training_state(training_checkpoint)
     config = stored_model_config(payload, training_checkpoint)
@@ -159,6 +163,13 @@ def export_weights(training_checkpoint: Path | str, path: Path | str,
     except RuntimeError as exc:
         raise CheckpointError(f"{training_checkpoint}: weights do not fit the network: "
                               f"{str(exc).splitlines()[0]}") from None
+    calibration = {}
+    if decision_threshold is not None:
+        if not hasattr(model, "move_decision_threshold"):
+            raise CheckpointError(f"--decision-threshold needs the lifted architecture; {training_checkpoint} holds "
+                                  f"the {config.architecture} one, whose threshold is the model preset's `threshold`")
+        calibration = {"decision_threshold": {"trained_threshold": float(decision_threshold),
+                                              "logit_shift": model.move_decision_threshold(decision_threshold)}}
     camera = CameraModel(**payload["camera"])
     metadata = {
         "source": str(Path(training_checkpoint).resolve()),
@@ -171,6 +182,7 @@ def export_weights(training_checkpoint: Path | str, path: Path | str,
         "training_config": dict(payload.get("training_config", {})),
         "best_val_loss": payload.get("best_val_loss"),
         "validation": payload.get("history", {}).get("last_val", {}),
+        **calibration,
         **dict(extra or {}),
     }
     out = save_checkpoint(path, model, config, camera, metadata)

@@ -131,3 +131,23 @@ def test_a_camera_with_another_principal_point_does_not_fit_the_lifted_network()
     assert len(problems) == 1 and problems[0].startswith("cy ")
     # The paper's network uses fx and the baseline alone, so the principal point does not concern it.
     assert input_scale(dataclasses.replace(cfg, architecture="paper"), shifted) == (2, [])
+
+
+def test_a_decision_threshold_folded_into_the_heads_gives_the_same_octree_at_one_half():
+    torch.manual_seed(0)
+    trained_at = 0.12  # near the heads' initial prior, so fresh weights give both sides of it
+    reference = build_model(tiny_lifted(threshold=trained_at)).eval()
+    folded = build_model(tiny_lifted(threshold=0.5)).eval()
+    folded.load_state_dict(reference.state_dict())
+    shift = folded.move_decision_threshold(trained_at)
+    assert shift == pytest.approx(-torch.logit(torch.tensor(trained_at)).item())
+    left, right = images(2)
+    with torch.no_grad():
+        before = reference.infer(left, right).probabilities
+        after = folded.infer(left, right).probabilities
+    for level, (p_ref, p_fold) in enumerate(zip(before, after, strict=True), start=1):
+        occupied = p_ref >= trained_at
+        assert 0 < occupied.sum() < occupied.numel() or level > 1
+        assert torch.equal(occupied, p_fold >= 0.5), f"level {level}"
+    with pytest.raises(ValueError, match="in \\(0, 1\\)"):
+        folded.move_decision_threshold(1.0)

@@ -285,6 +285,10 @@ def test_run_outputs_and_export(trained: Path, tmp_path: Path) -> None:
     ckpt = load_checkpoint(report.path, expected_config=load_model_config("tiny"))
     assert ckpt.extra["step"] == 3 and ckpt.extra["dataset"]["num_samples"] == 4
     assert report.size_bytes < 25e6
+    # The paper architecture's heads carry no bias to fold a threshold into: refused, naming the preset setting.
+    with pytest.raises(CheckpointError, match="lifted architecture.*`threshold`"):
+        export_weights(trained / "checkpoints" / "last.pt", tmp_path / "w2.pt", decision_threshold=0.2)
+    assert not (tmp_path / "w2.pt").exists()
 
 
 def test_eval_writes_the_table(dataset: Path, trained: Path, tmp_path: Path) -> None:

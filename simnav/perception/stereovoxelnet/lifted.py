@@ -35,6 +35,7 @@ lifting are in simnav.perception.stereovoxelnet.lifting.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 
@@ -232,6 +233,33 @@ class LiftedStereoNet(nn.Module):
             self._weights_channels_last()
         self._mac_hooks = MacHooks(self)
         self.inference_optimized = False
+
+    def occupancy_heads(self) -> tuple[nn.Module, ...]:
+        """The last layer of each level, coarse to fine: its output is the level's occupancy logit."""
+        return (self.head1, self.head2, self.level3.head, self.level4.head)
+
+    def move_decision_threshold(self, threshold: float) -> float:
+        """Fold a decision threshold into the heads, so that probability 0.5 now means what `threshold` meant.
+
+        sigmoid(z - logit(t)) >= 0.5 exactly where sigmoid(z) >= t, so every level's occupied voxels, the sparse
+        decoder's gating and every consumer that thresholds at 0.5 (costmap, early exit, metrics) then see the
+        occupancy the network gives at threshold t. A network trained with a soft IoU loss from a low prior
+        stays under-confident; the threshold that serves it best is chosen on validation frames
+        (benchmarks/threshold.py) and folded in at export.
+
+        Args:
+            threshold: the probability, in (0, 1), that should count as occupied.
+
+        Returns:
+            The logit shift added to every head's bias, -logit(threshold).
+        """
+        if not 0.0 < threshold < 1.0:
+            raise ValueError(f"a decision threshold must be in (0, 1), got {threshold}")
+        shift = -math.log(threshold / (1.0 - threshold))
+        with torch.no_grad():
+            for head in self.occupancy_heads():
+                head.bias.add_(shift)
+        return shift
 
     def _register_projections(self) -> None:
         """Sampling coordinates of every 32^3 and 64^3 voxel: fixed for a camera and ROI, so computed once."""
