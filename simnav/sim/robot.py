@@ -206,7 +206,7 @@ class JackalRobot:
     """The simulated Jackal in one pybullet client, driven by (v, w) commands with acceleration limits.
 
     Call `set_command` whenever a new command arrives, `apply_control` once per physics step before
-    `p.stepSimulation`, and read the state with `odometry` / `world_T_robot`.
+    `p.stepSimulation` (`Scene.step` does both), and read the state with `odometry` / `world_T_robot`.
 
     Attributes:
         body_id: pybullet body id of the robot.
@@ -323,6 +323,15 @@ class JackalRobot:
         """
         pos, quat = p.getBasePositionAndOrientation(self.body_id, physicsClientId=self._client)
         return _pose_matrix(pos, quat) @ self._com_T_base @ self._base_T_robot
+
+    def centre_of_mass_xy(self) -> np.ndarray:
+        """(2,) world-frame x, y of the chassis' centre of mass (m): the point pybullet tracks the base by.
+
+        Cheaper than `world_T_robot` (no frame conversion), for what is read every physics step; it sits a
+        centimetre or so from the robot frame origin (`JackalGeometry.chassis_com_m`).
+        """
+        pos, _ = p.getBasePositionAndOrientation(self.body_id, physicsClientId=self._client)
+        return np.array(pos[:2])
 
     def odometry(self, time_s: float) -> Odometry:
         """Planar pose and measured twist (robot frame) from the simulator state.

@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import pybullet as p
 
 from simnav.config import SimnavConfig
 from simnav.errors import PoseError
@@ -39,6 +40,14 @@ class Scene:
     def render(self) -> StereoFrame:
         """Render the stereo pair from the robot's current pose at the current simulated time."""
         return self.rig.render(self.robot.world_T_robot(), self.time_s)
+
+    def step(self) -> None:
+        """Advance physics by one fixed timestep (1 / physics.rate_hz s): the robot's drive control, then the solver.
+
+        Contacts are read afterwards with `collisions.update`, so a caller can time the physics on its own.
+        """
+        self.robot.apply_control()
+        p.stepSimulation(physicsClientId=self.client)
 
     def close(self) -> None:
         """Disconnect the physics client."""

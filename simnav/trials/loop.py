@@ -14,7 +14,6 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-import pybullet as p
 
 from simnav.config import SimnavConfig
 from simnav.mapping.footprint import Footprint
@@ -146,8 +145,7 @@ class TrialLoop:
         scene = self.scene
         t0 = time.perf_counter()
         scene.robot.set_command(self.schedule.advance(self.now))
-        scene.robot.apply_control()
-        p.stepSimulation(physicsClientId=scene.client)
+        scene.step()
         self.physics_s_since_tick += time.perf_counter() - t0
         self.step += 1
         now = self.now
@@ -156,8 +154,8 @@ class TrialLoop:
         self.events_since_tick.extend(new_events)
         if scene.collisions.in_contact:
             self.time_in_contact += self.dt
-        x, y, _ = p.getBasePositionAndOrientation(scene.robot.body_id, physicsClientId=scene.client)[0]
-        xy = np.array([x, y])
+        # Progress is measured at the base's centre of mass (about 1 cm from the robot frame origin), as it always was.
+        xy = scene.robot.centre_of_mass_xy()
         self.path_length += float(np.linalg.norm(xy - self.last_xy))
         self.last_xy = xy
         if self.motion_start is None and np.linalg.norm(xy - [self.start.x_m, self.start.y_m]) >= \
