@@ -57,7 +57,7 @@ def check_workers(workers: int) -> None:
 
 def cmd_render(args: argparse.Namespace) -> int:
     """Render a world through the robot's eyes."""
-    from simnav.sim.snapshot import render_snapshot
+    from simnav.trials.snapshot import render_snapshot
 
     cfg = resolve_config(args)
     check_output_dir(args.out)

@@ -1,4 +1,8 @@
-"""`simnav render`: look at a world through the robot's eyes and write what it sees."""
+"""`simnav render`: one frame through the robot's eyes, its ground truth, optionally scored perception backends.
+
+It lives above sim/ and perception/ because it joins the two: sim renders the frame and its truth, the backends
+perceive it, perception.metrics scores them.
+"""
 
 from __future__ import annotations
 
