@@ -21,13 +21,13 @@ import numpy as np
 import torch
 from common import machine, markdown_table
 
-from simnav.data.dataset import SimStereoDataset
 from simnav.perception.stereovoxelnet import load_model_config
 from simnav.perception.stereovoxelnet.blocks import init_weights
 from simnav.perception.stereovoxelnet.decoder import OctreeDecoder
 from simnav.perception.stereovoxelnet.disparities import plane_disparities
 from simnav.perception.stereovoxelnet.encoder import Encoder
 from simnav.training.loss import plane_targets, soft_iou
+from simnav.training.sim_dataset import SimStereoDataset
 
 
 def binary_iou(prob: torch.Tensor, target: torch.Tensor) -> float:

@@ -48,7 +48,7 @@ def synthetic_batch(batch_size: int, height: int, width: int, seed: int = 0) -> 
 
 def dataset_batch(root: str, batch_size: int, input_size: tuple[int, int]) -> dict[str, object]:
     """The first `batch_size` train samples of a dataset (read while incomplete too), with disparity maps."""
-    from simnav.data.dataset import SimStereoDataset
+    from simnav.training.sim_dataset import SimStereoDataset
 
     data = SimStereoDataset(root, "train", allow_incomplete=True, input_size=input_size, load_depth=True)
     return torch.utils.data.default_collate([data[i] for i in range(batch_size)])

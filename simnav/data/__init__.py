@@ -1,7 +1,7 @@
-"""Synthetic stereo datasets: generation (`simnav gen-data`), the on-disk layout, and torch readers.
+"""Synthetic stereo datasets: generation (`simnav gen-data`), the on-disk layout and its numpy codecs (no torch).
 
-`simnav.data.generate` and `simnav.data.layout` need no torch; the readers (`simnav.data.dataset`,
-`simnav.data.drivingstereo`) import it, so they are imported from their modules, not from here.
+The torch Datasets that read these folders (and DrivingStereo's) are in simnav.training: `sim_dataset`,
+`drivingstereo`.
 """
 
 from simnav.data.generate import GenerationReport, VerifyReport, generate_dataset, verify_dataset

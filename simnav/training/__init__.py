@@ -1,8 +1,10 @@
 """Training and evaluation of StereoVoxelNet on simnav datasets (`simnav train`, `simnav eval`).
 
-Modules: `config` (TrainingConfig and its presets), `loss` (weighted soft-IoU over the octree levels), `data`
-(dataset/model fit checks, seeded epoch sampler), `state` (resumable training checkpoints, weights-only export),
-`trainer` (the training loop), `plots` (curves.png), `evaluate` (the Table-III-like comparison with SGBM).
+Modules: `config` (TrainingConfig and its presets), `loss` (weighted soft-IoU over the octree levels),
+`sim_dataset` and `drivingstereo` (the torch Datasets over a simnav dataset folder and the public DrivingStereo
+layout), `data` (dataset/model fit checks, seeded epoch sampler), `state` (resumable training checkpoints,
+weights-only export), `trainer` (the training loop), `plots` (curves.png), `evaluate` (the Table-III-like
+comparison with SGBM).
 Importing this package imports torch.
 """
 

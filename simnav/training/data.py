@@ -17,10 +17,10 @@ import numpy as np
 import torch
 from torch.utils.data import ConcatDataset, DataLoader, Dataset, Sampler
 
-from simnav.data.dataset import SimStereoDataset
 from simnav.data.layout import DATASET_INFO, DatasetError
 from simnav.errors import ConfigError
 from simnav.perception.stereovoxelnet import StereoVoxelNetConfig, input_scale
+from simnav.training.sim_dataset import SimStereoDataset
 from simnav.types import CameraModel
 from simnav.voxels import VoxelGridSpec
 

@@ -30,11 +30,11 @@ import torch
 from torch.utils.data import DataLoader, Dataset, Subset
 
 from simnav.data import DatasetError
-from simnav.data.dataset import SimStereoDataset
 from simnav.io import atomic_write_bytes
 from simnav.perception.stereovoxelnet import StereoVoxelNet
 from simnav.training.data import JoinedDataset
 from simnav.training.modes import FRONT_END_MODULES, evaluating
+from simnav.training.sim_dataset import SimStereoDataset
 from simnav.voxels import NUM_LEVELS
 
 log = logging.getLogger(__name__)

@@ -14,10 +14,10 @@ import torch
 from simnav.cli import run
 from simnav.config import SimnavConfig, load_config
 from simnav.data import DatasetError, generate_dataset, verify_dataset
-from simnav.data.dataset import SimStereoDataset
 from simnav.data.layout import read_manifest, read_png, read_pyramid_npz
 from simnav.perception.stereovoxelnet.network import normalize_images
 from simnav.resources import configs_dir
+from simnav.training.sim_dataset import SimStereoDataset
 from simnav.voxels import max_pool
 
 TINY = configs_dir() / "data" / "tiny.yaml"

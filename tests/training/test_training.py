@@ -12,7 +12,6 @@ import torch
 from simnav.cli import run
 from simnav.config import SimnavConfig, load_config
 from simnav.data import DatasetError, generate_dataset
-from simnav.data.dataset import SimStereoDataset
 from simnav.errors import ConfigError
 from simnav.perception.stereovoxelnet import CheckpointError, build_model, load_checkpoint, load_model_config
 from simnav.resources import configs_dir
@@ -29,6 +28,7 @@ from simnav.training import (
 )
 from simnav.training.data import JoinedDataset
 from simnav.training.evaluate import MethodTally, evaluate, shared_frames_cd
+from simnav.training.sim_dataset import SimStereoDataset
 from simnav.training.volume_cache import CachedVolumeDataset
 
 TINY_DATA = configs_dir() / "data" / "tiny.yaml"

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from simnav.data import DatasetError
-from simnav.data.drivingstereo import (
+from simnav.training.drivingstereo import (
     DrivingStereoCamera,
     DrivingStereoDataset,
     disparity_to_points,
