@@ -273,7 +273,8 @@ class TrialConfig:
     stuck_time_s: float = spec(15.0, gt=0.0, doc="no progress for this long (s) ends the trial as stuck")
     stuck_progress_m: float = spec(0.25, gt=0.0, doc="progress towards the goal that resets the stuck timer (m)")
     motion_start_m: float = spec(0.1, ge=0.0, doc="BARN timer starts once the robot has moved this far (m)")
-    agent: str = spec("stereo_dwa", doc="agent name under agents/ or module:Class")
+    agent: str = spec("stereo_dwa", doc="a built-in agent (stereo_dwa), a simnav.agents entry point, agents/NAME.py, "
+                                        "path/to/file.py[:callable] or module:callable (simnav.agents.loading)")
     progress: bool = spec(True, doc="show a progress bar on long trials")
     score_perception: bool = spec(False, doc="score every perceived tick against the true depth: IoU and the "
                                              "recall of near obstacles (simnav.trials.perception_score)")

@@ -51,12 +51,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from simnav.agents.base import AgentStep
 from simnav.config import SimnavConfig, load_config, replace
 from simnav.sim.occupancy import visible_occupancy
 from simnav.sim.scene import Scene, open_scene
 from simnav.sim.world_sources import resolve_world
 from simnav.sim.world_spec import WorldSpec
-from simnav.trials.agent import AgentStep
 from simnav.trials.loop import TrialLoop, transform_xy
 from simnav.trials.metrics import trial_metrics
 from simnav.types import ComputeRecord, Odometry, StereoFrame, Twist
@@ -226,7 +226,7 @@ class StereoNavEnv(gym.Env):
         return self._observation(), float(reward), terminated, truncated, info
 
     def agent_inputs(self) -> tuple[StereoFrame, Odometry]:
-        """This tick's frame and odometry, as a `simnav.trials.agent.Agent` receives them in a trial.
+        """This tick's frame and odometry, as a `simnav.agents.base.Agent` receives them in a trial.
 
         This is how the agents of `agents/` (e.g. the stereo DWA agent) drive the environment: their mapping needs
         the camera pose of the frame, which a real robot gets from its odometry.

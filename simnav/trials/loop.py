@@ -15,10 +15,10 @@ from collections.abc import Callable
 
 import numpy as np
 
+from simnav.agents.base import Agent, AgentStep
 from simnav.config import SimnavConfig
 from simnav.mapping.footprint import Footprint
 from simnav.sim.scene import Scene
-from simnav.trials.agent import Agent, AgentStep
 from simnav.trials.latency import CommandSchedule, command_delay_s
 from simnav.trials.metrics import TrialSummary, polyline_length
 from simnav.trials.perception_score import score_perception

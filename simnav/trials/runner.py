@@ -14,13 +14,14 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from simnav.agents.base import Agent
+from simnav.agents.loading import load_agent
 from simnav.config import SimnavConfig, save_config
 from simnav.errors import PoseError
 from simnav.io import atomic_write_bytes, check_output_dir, finite_json, replaced_output_dir
 from simnav.sim.scene import check_pose_in_bounds, open_scene
 from simnav.sim.world_sources import resolve_world
 from simnav.sim.world_spec import WorldSpec
-from simnav.trials.agent import Agent, load_agent
 from simnav.trials.loop import TrialLoop
 from simnav.trials.metrics import trial_metrics
 from simnav.trials.plots import ground_truth_grid, plot_compute, plot_trajectory

@@ -153,7 +153,7 @@ def test_unknown_world_fails_at_construction():
 
 
 def test_the_stereo_dwa_agent_drives_the_env():
-    from agents.stereo_dwa import StereoDwaAgent
+    from simnav.agents.stereo_dwa import StereoDwaAgent
 
     env = gym.make(ENV_ID, world=open_world(), overrides=[*ENV_OVERRIDES, "perception.backend=oracle",
                                                            "trial.timeout_s=15"])

@@ -2,13 +2,14 @@
 
 import json
 import math
+from pathlib import Path
 
 import pytest
 from trial_worlds import FAST, open_world, wall_world
 
+from simnav.agents.base import AgentStep
 from simnav.errors import ConfigError, PoseError
 from simnav.sim.world_spec import WorldSpec
-from simnav.trials.agent import AgentStep
 from simnav.trials.latency import CommandSchedule
 from simnav.trials.records import StepRecord, read_steps
 from simnav.trials.runner import run_trial
@@ -135,6 +136,15 @@ def test_bad_input_fails_before_anything_is_written(tmp_path, override, error):
         cfg = load_config(overrides=FAST + [override])
         run_trial(open_world(), cfg, tmp_path / "t")
     assert not (tmp_path / "t").exists()
+
+
+def test_trial_agent_may_name_a_user_agent_by_its_file(tmp_path):
+    from simnav.config import load_config
+
+    example = Path(__file__).resolve().parents[2] / "agents" / "straight_to_goal.py"
+    cfg = load_config(overrides=FAST + [f"trial.agent={example}:build_agent", "trial.latency=none"])
+    m = run_trial(open_world(), cfg, tmp_path / "t").metrics
+    assert m["outcome"] == "goal" and m["collisions"] == 0 and m["macs_per_tick"] == 0
 
 
 def test_goal_inside_an_obstacle_or_outside_the_world_is_refused(tmp_path, fast_config):

@@ -1,18 +1,14 @@
-"""The agent interface the trial runner drives, and loading agents by name.
+"""The agent interface the trial loop and the gymnasium environment drive.
 
-An agent turns what the robot has (a stereo frame, odometry, the goal) into a velocity command. Agents live in
-the top-level `agents/` package (one module each, exposing `build_agent(cfg) -> Agent`); users add their own
-there or pass `package.module:callable`.
+An agent turns what the robot has (a stereo frame, odometry, the goal) into a velocity command each control tick.
+How `trial.agent` finds one is in simnav.agents.loading.
 """
 
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from simnav.config import SimnavConfig
-from simnav.errors import ConfigError
 from simnav.types import ComputeRecord, Odometry, Pose2D, StereoFrame, Twist
 from simnav.voxels import OccupancyPyramid
 
@@ -56,24 +52,3 @@ class Agent(Protocol):
 
     # Optional: `costmap_image() -> (H, W, 3) uint8` is drawn into trial videos when an agent has it.
 
-
-def load_agent(name: str, cfg: SimnavConfig) -> Agent:
-    """Build the agent `name`: a module under `agents/` or `module.path:callable`, called with the config.
-
-    Raises:
-        ConfigError: the agent cannot be found or built.
-    """
-    module_name, _, attr = name.partition(":")
-    if not attr:
-        module_name, attr = f"agents.{name}", "build_agent"
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as exc:
-        if exc.name and module_name.startswith(exc.name):
-            raise ConfigError(f"trial.agent: unknown agent {name!r}; put a module in agents/ exposing "
-                              f"build_agent(cfg), or pass package.module:callable") from None
-        raise
-    factory = getattr(module, attr, None)
-    if not callable(factory):
-        raise ConfigError(f"trial.agent: {module_name} has no callable {attr!r}")
-    return factory(cfg)

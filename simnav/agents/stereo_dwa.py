@@ -11,6 +11,7 @@ import time
 import cv2
 import numpy as np
 
+from simnav.agents.base import AgentStep
 from simnav.config import SimnavConfig
 from simnav.mapping.costmap import Costmap
 from simnav.mapping.inflation import COST_INSCRIBED, COST_LETHAL, COST_UNKNOWN
@@ -20,7 +21,6 @@ from simnav.perception.early_exit import make_policy
 from simnav.perception.factory import make_perceiver
 from simnav.planning.dwa import DwaPlanner
 from simnav.planning.global_planner import GlobalPlanner
-from simnav.trials.agent import AgentStep
 from simnav.types import ComputeRecord, Odometry, Pose2D, StereoFrame
 
 

@@ -1,1 +1,0 @@
-"""Concrete navigation agents built from simnav parts; `simnav trial --set trial.agent=NAME` loads `agents/NAME.py`."""
