@@ -24,13 +24,14 @@ import numpy as np
 from simnav.config import CameraConfig, CostmapConfig, DwaConfig, GlobalPlannerConfig, OccupancyConfig
 from simnav.mapping import Costmap, Observation
 from simnav.planning import DwaPlanner, GlobalPlanner
+from simnav.resources import worlds_dir
 from simnav.types import CameraModel, Pose2D, Twist
 from simnav.voxels import OccupancyPyramid, VoxelGridSpec, voxelize_points
 
 log = logging.getLogger("benchmarks.planning")
 
-# The BARN worlds ship beside the repository (see ../shared/data/barn/README.md).
-BARN = Path(__file__).resolve().parents[2] / "shared" / "data" / "barn"
+# The BARN worlds shipped with simnav (worlds/barn/README.md).
+BARN = worlds_dir() / "barn"
 ROBOT_R_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
 
