@@ -27,7 +27,7 @@ Episode end: `terminated` on reaching the goal, and on the first collision when 
 `info["outcome"]` names it, and `info["metrics"]` then holds the trial's metrics (as in metrics.json).
 
 `reset` adds `world`, `scene_seed`, `start` (Pose2D) and `goal_xy` (world frame) to `info`, which with
-`agent_inputs()` is what the agents of `agents/` need. Ground truth is only in `info`: `pose` [x (m), y (m),
+`agent_inputs()` is what an agent (simnav.agents) needs. Ground truth is only in `info`: `pose` [x (m), y (m),
 yaw (rad)] in the world frame, `clearance_m` (footprint to the nearest obstacle), `collisions` (events begun
 during the step), `in_contact`, `sim_time_s`, and, unless `ground_truth=False`, `depth_m` (H, W) float32
 left-eye z-depth and `occupancy` (n, n, n) bool visible occupancy
@@ -228,7 +228,7 @@ class StereoNavEnv(gym.Env):
     def agent_inputs(self) -> tuple[StereoFrame, Odometry]:
         """This tick's frame and odometry, as a `simnav.agents.base.Agent` receives them in a trial.
 
-        This is how the agents of `agents/` (e.g. the stereo DWA agent) drive the environment: their mapping needs
+        This is how an agent (e.g. simnav.agents.stereo_dwa) drives the environment: its mapping needs
         the camera pose of the frame, which a real robot gets from its odometry.
         """
         if self._frame is None or self._odometry is None:
