@@ -27,7 +27,7 @@ Episode end: `terminated` on reaching the goal, and on the first collision when 
 `info["outcome"]` names it, and `info["metrics"]` then holds the trial's metrics (as in metrics.json).
 
 `reset` adds `world`, `scene_seed`, `start` (Pose2D) and `goal_xy` (world frame) to `info`, which with
-`agent_inputs()` is what the agents of `agents/` need. Ground truth is only in `info`: `pose` [x (m), y (m),
+`agent_inputs()` is what an agent (simnav.agents) needs. Ground truth is only in `info`: `pose` [x (m), y (m),
 yaw (rad)] in the world frame, `clearance_m` (footprint to the nearest obstacle), `collisions` (events begun
 during the step), `in_contact`, `sim_time_s`, and, unless `ground_truth=False`, `depth_m` (H, W) float32
 left-eye z-depth and `occupancy` (n, n, n) bool visible occupancy
@@ -51,12 +51,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from simnav.agents.base import AgentStep
 from simnav.config import SimnavConfig, load_config, replace
 from simnav.sim.occupancy import visible_occupancy
 from simnav.sim.scene import Scene, open_scene
 from simnav.sim.world_sources import resolve_world
 from simnav.sim.world_spec import WorldSpec
-from simnav.trials.agent import AgentStep
 from simnav.trials.loop import TrialLoop, transform_xy
 from simnav.trials.metrics import trial_metrics
 from simnav.types import ComputeRecord, Odometry, StereoFrame, Twist
@@ -226,9 +226,9 @@ class StereoNavEnv(gym.Env):
         return self._observation(), float(reward), terminated, truncated, info
 
     def agent_inputs(self) -> tuple[StereoFrame, Odometry]:
-        """This tick's frame and odometry, as a `simnav.trials.agent.Agent` receives them in a trial.
+        """This tick's frame and odometry, as a `simnav.agents.base.Agent` receives them in a trial.
 
-        This is how the agents of `agents/` (e.g. the stereo DWA agent) drive the environment: their mapping needs
+        This is how an agent (e.g. simnav.agents.stereo_dwa) drives the environment: its mapping needs
         the camera pose of the frame, which a real robot gets from its odometry.
         """
         if self._frame is None or self._odometry is None:
