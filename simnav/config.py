@@ -1,14 +1,17 @@
 """Configuration: one frozen dataclass per component, YAML presets over the defaults, a strict loader.
 
 Every field states its unit in its name or its comment. Fields may carry validation metadata made with
-`spec(...)`: `ge` / `gt` / `le` / `lt` bounds and `choices`. The loader rejects unknown keys, wrong types and
-out-of-range values with a ConfigError that names the dotted key and what is allowed.
+`spec(...)`: `ge` / `gt` / `le` / `lt` bounds and `choices` (checked on each item of a list), and `min_len`. The
+loader rejects unknown keys, missing required keys, wrong types and out-of-range values with a ConfigError that
+names the dotted key and what is allowed. The same loader reads the sweep and tune files (simnav.experiments.specs).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import numbers
 import re
 import types
 import typing
@@ -26,10 +29,15 @@ from simnav.voxels import VoxelGridSpec
 T = TypeVar("T")
 
 
-def spec(default: Any, *, ge: float | None = None, gt: float | None = None, le: float | None = None,
-         lt: float | None = None, choices: tuple[Any, ...] | None = None, doc: str = "") -> Any:
-    """A dataclass field with a default and validation metadata (bounds, allowed values, a description)."""
-    meta = {"ge": ge, "gt": gt, "le": le, "lt": lt, "choices": choices, "doc": doc}
+def spec(default: Any = dataclasses.MISSING, *, ge: float | None = None, gt: float | None = None,
+         le: float | None = None, lt: float | None = None, choices: tuple[Any, ...] | None = None,
+         min_len: int | None = None, doc: str = "") -> Any:
+    """A dataclass field with a default and validation metadata (bounds, allowed values, a description).
+
+    Bounds and choices apply to each item of a list value; `min_len` is the fewest items a list or mapping holds.
+    Leaving `default` out makes the key required.
+    """
+    meta = {"ge": ge, "gt": gt, "le": le, "lt": lt, "choices": choices, "min_len": min_len, "doc": doc}
     if isinstance(default, (list, dict)):
         raise TypeError("use tuples for sequence defaults so configs stay immutable")
     return field(default=default, metadata=meta)
@@ -501,6 +509,8 @@ def _type_name(tp: Any) -> str:
         return " or ".join(_type_name(a) for a in typing.get_args(tp))
     if origin is tuple:
         return "list of " + _type_name(typing.get_args(tp)[0])
+    if origin is dict:
+        return "mapping of " + _type_name(typing.get_args(tp)[1])
     if tp is type(None):
         return "null"
     return getattr(tp, "__name__", str(tp))
@@ -530,10 +540,16 @@ def _coerce(value: Any, tp: Any, key: str) -> Any:
         if len(value) != len(args):
             raise ConfigError(f"{key}: expected a list of {len(args)} values, got {value!r}")
         return tuple(_coerce(v, a, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True)))
+    if origin is dict:
+        key_type, value_type = typing.get_args(tp)
+        if not isinstance(value, dict):
+            raise ConfigError(f"{key}: expected a {_type_name(tp)}, got {value!r}")
+        return {_coerce(k, key_type, f"{key} key {k!r}"): _coerce(v, value_type, f"{key}.{k}")
+                for k, v in value.items()}
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise ConfigError(f"{key}: expected a mapping of {sorted(f.name for f in dataclasses.fields(tp))}")
-        return _build(tp, value, key + ".")
+        return build_config(tp, value, key + ".")
     if tp is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{key}: expected true or false, got {value!r}")
@@ -560,6 +576,14 @@ def _coerce(value: Any, tp: Any, key: str) -> Any:
 def _check_range(value: Any, meta: typing.Mapping[str, Any], key: str) -> None:
     if value is None:
         return
+    min_len = meta.get("min_len")
+    if min_len is not None and isinstance(value, (tuple, dict)) and len(value) < min_len:
+        raise ConfigError(f"{key}: must not be empty; got {to_dict(value)!r}" if min_len == 1 else
+                          f"{key}: must hold at least {min_len} values; got {to_dict(value)!r}")
+    if isinstance(value, tuple):
+        for i, item in enumerate(value):
+            _check_range(item, {**meta, "min_len": None}, f"{key}[{i}]")
+        return
     choices = meta.get("choices")
     if choices is not None and value not in choices:
         raise ConfigError(f"{key}: must be one of {', '.join(map(str, choices))}; got {value!r}")
@@ -570,13 +594,26 @@ def _check_range(value: Any, meta: typing.Mapping[str, Any], key: str) -> None:
             raise ConfigError(f"{key}: must be {word} {b}; got {value!r}")
 
 
-def _build(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
-    """Construct dataclass `cls` from a mapping, validating every key."""
+def build_config(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
+    """Construct dataclass `cls` from a mapping, validating every key.
+
+    Args:
+        cls: a config dataclass (fields made with `spec`, or plain fields with defaults).
+        data: its values, as read from YAML; missing keys take their defaults.
+        prefix: the dotted path of `data` in the whole config, for error messages (e.g. `camera.`).
+
+    Raises:
+        ConfigError: naming the first unknown, missing, mistyped or out-of-range key.
+    """
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(fields))
     if unknown:
         raise ConfigError(f"{prefix}{unknown[0]}: unknown key; allowed keys are {', '.join(sorted(fields))}")
+    missing = [name for name, f in fields.items() if name not in data and f.init and
+               f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+    if missing:
+        raise ConfigError(f"{prefix}{missing[0]}: missing; this key is required")
     kwargs = {}
     for name, value in data.items():
         key = prefix + name
@@ -586,7 +623,8 @@ def _build(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
     try:
         return cls(**kwargs)
     except (ValueError, TypeError) as exc:
-        raise ConfigError(f"{prefix.rstrip('.') or cls.__name__}: {exc}") from None
+        # A check across fields (__post_init__) names its keys; the prefix says where the section sits.
+        raise ConfigError(f"{prefix.rstrip('.')}: {exc}" if prefix else str(exc)) from None
 
 
 def to_dict(cfg: Any) -> Any:
@@ -595,6 +633,8 @@ def to_dict(cfg: Any) -> Any:
         return {f.name: to_dict(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)}
     if isinstance(cfg, tuple):
         return [to_dict(v) for v in cfg]
+    if isinstance(cfg, dict):
+        return {k: to_dict(v) for k, v in cfg.items()}
     return cfg
 
 
@@ -644,6 +684,46 @@ def parse_override(text: str) -> dict[str, Any]:
     return nested
 
 
+def format_value(value: Any) -> str:
+    """The text of `value` that `parse_override` reads back as the same value (lists read back as lists).
+
+    Strings stay plain where YAML reads them back unchanged (`oracle`, `always-full`), so the override reads as
+    a user would type it; others (`"true"`, `"1.0"`, `""`) are quoted. Lists and mappings are JSON, which YAML reads.
+
+    Raises:
+        TypeError: a value a YAML config cannot hold.
+    """
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if value is None:
+        return "null"
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        number = float(value)
+        if math.isnan(number):
+            return ".nan"
+        return repr(number) if math.isfinite(number) else (".inf" if number > 0 else "-.inf")
+    if isinstance(value, str):
+        try:
+            plain = value.strip() == value and safe_load_yaml(value) == value
+        except yaml.YAMLError:
+            plain = False
+        return value if plain else json.dumps(value, ensure_ascii=False)
+    if isinstance(value, (list, tuple, dict)):
+        return json.dumps(to_dict(value), ensure_ascii=False)
+    raise TypeError(f"cannot write a {type(value).__name__} ({value!r}) as a config value")
+
+
+def format_override(key: str, value: Any) -> str:
+    """The `--set` text `key=value` that sets dotted config key `key` to `value` (the inverse of parse_override).
+
+    Every override simnav builds itself (sweep grid points, tune parameters, command-line shortcuts such as
+    `--seed`) is made here, so that a value reaches the config as it was written in the sweep or tune file.
+    """
+    return f"{key}={format_value(value)}"
+
+
 def read_yaml_mapping(path: Path) -> dict[str, Any]:
     """Read a YAML file that must hold a mapping (or be empty)."""
     path = Path(path)
@@ -681,13 +761,13 @@ def load_config(cls: type[T] = SimnavConfig, files: typing.Sequence[Path | str] 
         data = deep_merge(data, read_yaml_mapping(Path(f)))
     for text in overrides:
         data = deep_merge(data, parse_override(text))
-    return _build(cls, data)
+    return build_config(cls, data)
 
 
 def replace(cfg: T, **changes: Any) -> T:
     """`dataclasses.replace` that validates the new values like the loader does."""
     merged = deep_merge(to_dict(cfg), to_dict(changes))
-    return _build(type(cfg), merged)
+    return build_config(type(cfg), merged)
 
 
 def first_difference(a: Any, b: Any, prefix: str = "") -> str | None:

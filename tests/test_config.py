@@ -1,9 +1,18 @@
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
-from simnav.config import CameraConfig, SimnavConfig, load_config, parse_override, save_config, to_dict
+from simnav.config import (
+    CameraConfig,
+    SimnavConfig,
+    format_override,
+    load_config,
+    parse_override,
+    save_config,
+    to_dict,
+)
 from simnav.errors import ConfigError
 from simnav.resources import configs_dir
 
@@ -151,3 +160,43 @@ def test_a_config_file_that_is_not_utf8_is_one_clear_error(tmp_path):
 def test_physically_meaningless_values_are_refused(override, fragment):
     with pytest.raises(ConfigError, match=fragment):
         load_config(overrides=[override])
+
+
+@pytest.mark.parametrize("value", [True, False, None, 0, -3, 10**12, 0.1, -0.4, 1e-6, 1e16, 2.0, "oracle",
+                                   "always-full", "barn:1", "", " padded ", "true", "1.0", "null", "a: b", "[1]",
+                                   "x # y", "é", [1, 2], [0.4, -0.3, 1.0], ["a", "true"], {"a": [1, "b"]}, (1, 2)])
+def test_format_override_is_what_parse_override_reads_back(value):
+    expected = list(value) if isinstance(value, tuple) else value
+    assert parse_override(format_override("a.b", value)) == {"a": {"b": expected}}
+
+
+def test_format_override_writes_plain_values_as_a_user_would():
+    assert format_override("early_exit.policy", "always-full") == "early_exit.policy=always-full"
+    assert format_override("costmap.miss_log_odds", -0.4) == "costmap.miss_log_odds=-0.4"
+    assert format_override("trial.progress", False) == "trial.progress=false"
+    assert format_override("perception.checkpoint", None) == "perception.checkpoint=null"
+    assert format_override("world.light_direction", (0.4, -0.3, 1.0)) == "world.light_direction=[0.4, -0.3, 1.0]"
+    assert format_override("perception.model", "true") == 'perception.model="true"'
+    assert format_override("seed", np.int64(3)) == "seed=3" and format_override("x", np.float32(0.5)) == "x=0.5"
+    with pytest.raises(TypeError, match="cannot write"):
+        format_override("a", object())
+
+
+def test_list_items_are_range_checked_and_required_keys_named():
+    from dataclasses import dataclass
+
+    from simnav.config import build_config, spec
+
+    @dataclass(frozen=True)
+    class Section:
+        name: str = spec(min_len=1)
+        levels: tuple[int, ...] = spec((1,), ge=1, le=4, min_len=1)
+        weights: dict[str, float] = spec(None)
+
+    assert build_config(Section, {"name": "a", "weights": {"x": 1}}).weights == {"x": 1.0}
+    for data, message in [({}, "s.name: missing; this key is required"),
+                          ({"name": "a", "levels": [1, 5]}, r"s.levels\[1\]: must be <= 4; got 5"),
+                          ({"name": "a", "levels": []}, "s.levels: must not be empty"),
+                          ({"name": "a", "weights": {"x": "heavy"}}, "s.weights.x: expected a number")]:
+        with pytest.raises(ConfigError, match=message):
+            build_config(Section, data, "s.")
