@@ -20,7 +20,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import machine, markdown_table  # noqa: E402
 
-from simnav.config import load_config  # noqa: E402
+from simnav.config import format_override, load_config  # noqa: E402
 from simnav.errors import SimnavError  # noqa: E402
 from simnav.trials.records import read_steps  # noqa: E402
 from simnav.trials.runner import run_trial  # noqa: E402
@@ -39,8 +39,9 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for backend in args.backends:
-            cfg = load_config(overrides=[f"perception.backend={backend}", f"trial.timeout_s={sim_s}",
-                                         "trial.progress=false", "trial.stuck_time_s=1000"])
+            cfg = load_config(overrides=[format_override("perception.backend", backend),
+                                         format_override("trial.timeout_s", sim_s), "trial.progress=false",
+                                         "trial.stuck_time_s=1000"])
             try:
                 result = run_trial(args.world, cfg, Path(tmp) / backend)
             except SimnavError as exc:
@@ -49,8 +50,8 @@ def main() -> None:
             steps = read_steps(Path(tmp) / backend / "steps.csv")
             medians = [statistics.median(float(r[c]) for r in steps) for c in COMPONENTS]
             m = result.metrics
-            rows.append((backend, f"{m['real_time_factor']:.2f}", len(steps), *(f"{v:.1f}" for v in medians),
-                         f"{float(m['macs_per_tick']) / 1e9:.2f}", m["outcome"]))
+            rows.append((backend, f"{m.real_time_factor:.2f}", len(steps), *(f"{v:.1f}" for v in medians),
+                         f"{m.macs_per_tick / 1e9:.2f}", m.outcome))
     print(f"machine: {machine()}")
     print(f"world {args.world}, {sim_s:g} s simulated per backend, control 10 Hz, physics 240 Hz, measured latency\n")
     print(markdown_table(("backend", "real-time factor", "ticks", "render ms", "perception ms", "mapping ms",

@@ -17,7 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from simnav.config import SimnavConfig, load_config
+from simnav.config import SimnavConfig, format_override, load_config
 from simnav.data import generate_dataset
 from simnav.resources import configs_dir
 
@@ -28,7 +28,7 @@ def main() -> None:
     parser.add_argument("--num", type=int, default=96, help="samples per run (a multiple of 2 worlds' worth)")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     args = parser.parse_args()
-    cfg = load_config(SimnavConfig, [Path(args.config)], [f"data.num_samples={args.num}"])
+    cfg = load_config(SimnavConfig, [Path(args.config)], [format_override("data.num_samples", args.num)])
     print(f"config {args.config}: {cfg.camera.width_px}x{cfg.camera.height_px} px, {cfg.occupancy.n_voxels}^3 "
           f"voxels, {args.num} samples, {cfg.data.samples_per_world} per world, {os.cpu_count()} cores")
     print(f"{'workers':>7} {'samples':>7} {'wall s':>7} {'samples/s':>9} {'speed-up':>8} {'load before':>11}")

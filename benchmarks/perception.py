@@ -29,7 +29,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import machine, markdown_table, median_ms  # noqa: E402
 
-from simnav.config import load_config  # noqa: E402
+from simnav.config import format_override, load_config  # noqa: E402
 from simnav.perception.network_backend import StereoVoxelNetPerceiver, shipped_checkpoint  # noqa: E402
 from simnav.perception.oracle import OraclePerceiver  # noqa: E402
 from simnav.perception.sgbm import SgbmPerceiver  # noqa: E402
@@ -54,7 +54,7 @@ def frames_along_a_drive(world: str, n: int) -> list:
 
 
 def network(preset: str, decoder: str, cfg) -> tuple[StereoVoxelNetPerceiver, str]:
-    model_cfg = load_model_config(preset, [f"decoder={decoder}"])
+    model_cfg = load_model_config(preset, [format_override("decoder", decoder)])
     path = shipped_checkpoint(preset)
     if path.is_file():
         model = load_checkpoint(path, cfg.camera.model(), model_cfg).model

@@ -22,8 +22,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from simnav.config import format_override
+from simnav.experiments.specs import load_sweep
+from simnav.experiments.sweep import run_sweep
 from simnav.resources import configs_dir
-from simnav.trials.sweep import load_sweep, run_sweep
 
 
 def cpu_name() -> str:
@@ -41,7 +43,7 @@ def measure(spec, workers: int, executor: str) -> tuple[int, float]:
         t0 = time.perf_counter()
         result = run_sweep(spec, Path(out), workers=workers, progress=False, executor=executor)
         wall = time.perf_counter() - t0
-    failed = sum(1 for r in result.rows if r["outcome"] in ("failed", "error"))
+    failed = sum(1 for r in result.rows if r.outcome in ("failed", "error"))
     if failed:
         raise SystemExit(f"{failed} trials failed in the {executor} x{workers} run")
     return result.ran, wall
@@ -59,7 +61,7 @@ def main() -> None:
 
     tiny = load_sweep(configs_dir() / "sweeps" / "tiny.yaml")
     spec = dataclasses.replace(tiny, seeds=tuple(range(args.seeds)),
-                               overrides=(*tiny.overrides, f"trial.timeout_s={args.sim_seconds:g}"))
+                               set=(*tiny.set, format_override("trial.timeout_s", args.sim_seconds)))
     runs = [("local", w) for w in args.workers] + ([] if args.no_ray else [("ray", args.ray_cpus)])
     load_before = os.getloadavg()
     rows = []

@@ -11,7 +11,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from simnav.config import SimnavConfig, load_config
+from simnav.config import SimnavConfig, format_override, load_config
 from simnav.errors import SimnavError
 from simnav.io import check_output_dir
 from simnav.types import Pose2D
@@ -45,7 +45,7 @@ def resolve_config(args: argparse.Namespace) -> SimnavConfig:
     """Defaults, then --config files, then --set overrides, then --seed."""
     overrides = list(args.overrides)
     if args.seed is not None:
-        overrides.append(f"seed={args.seed}")
+        overrides.append(format_override("seed", args.seed))
     return load_config(SimnavConfig, [Path(p) for p in args.config], overrides)
 
 
@@ -83,25 +83,24 @@ def cmd_trial(args: argparse.Namespace) -> int:
     from simnav.trials.runner import run_trial
 
     if args.perception:
-        args.overrides.append(f"perception.backend={args.perception}")
+        args.overrides.append(format_override("perception.backend", args.perception))
     if args.early_exit:
-        args.overrides.append(f"early_exit.policy={args.early_exit}")
+        args.overrides.append(format_override("early_exit.policy", args.early_exit))
     cfg = resolve_config(args)
     out = Path(args.out) if args.out else default_trial_dir(args.world, cfg.perception.backend, cfg.seed)
     result = run_trial(args.world, cfg, out, video=args.video)
     m = result.metrics
-    perception = m["perception_ms"]
-    mean_ms = perception["mean"] if isinstance(perception, dict) else None
-    print(f"{m['world']}: {m['outcome']} after {m['sim_time_s']:.1f} s sim "
-          f"(path {m['path_length_m']:.1f} m, SPL {m['spl']:.2f}), {m['collisions']} collisions, "
-          f"min clearance {m['min_clearance_m']:.2f} m; perception {m['perception']} "
+    mean_ms = m.perception_ms.mean
+    print(f"{m.labels.world}: {m.outcome} after {m.sim_time_s:.1f} s sim "
+          f"(path {m.path_length_m:.1f} m, SPL {m.spl:.2f}), {m.collisions} collisions, "
+          f"min clearance {m.min_clearance_m:.2f} m; perception {m.labels.perception} "
           f"{mean_ms if mean_ms is None else round(mean_ms, 1)} ms/tick, "
-          f"{float(m['macs_per_tick']) / 1e9:.2f} GMAC/tick; real-time factor {m['real_time_factor']:.2f}")
-    if "barn_score" in m:
-        print(f"BARN score {m['barn_score']:.3f}")
-    if "perception_iou_mean" in m:
-        recall = m["near_recall_mean"]
-        print(f"perception against the truth over {m['scored_ticks']} ticks: IoU {m['perception_iou_mean']:.2f}, "
+          f"{m.macs_per_tick / 1e9:.2f} GMAC/tick; real-time factor {m.real_time_factor:.2f}")
+    if m.barn is not None:
+        print(f"BARN score {m.barn.score:.3f}")
+    if m.scores is not None:
+        recall = m.scores.near_recall_mean
+        print(f"perception against the truth over {m.scores.ticks} ticks: IoU {m.scores.iou_mean:.2f}, "
               f"near recall {'n/a (no near obstacle)' if recall is None else f'{recall:.2f}'}")
     print(f"outputs in {result.out_dir}")
     return 0
@@ -132,7 +131,7 @@ def cmd_gen_data(args: argparse.Namespace) -> int:
 
         args.config = [str(configs_dir() / "data" / "sim.yaml")]
     if args.num is not None:
-        args.overrides.append(f"data.num_samples={args.num}")
+        args.overrides.append(format_override("data.num_samples", args.num))
     cfg = resolve_config(args)
     check_output_dir(args.out)
     check_workers(args.workers)
@@ -145,7 +144,9 @@ def cmd_gen_data(args: argparse.Namespace) -> int:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run a sweep of trials and print its summary table."""
-    from simnav.trials.sweep import load_sweep, run_sweep, sweep_jobs
+    from simnav.experiments.jobs import sweep_jobs
+    from simnav.experiments.specs import load_sweep
+    from simnav.experiments.sweep import run_sweep
 
     spec = load_sweep(Path(args.sweep))
     out = check_output_dir(args.out if args.out else Path("results") / "sweeps" / spec.name)
@@ -162,7 +163,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def cmd_tune(args: argparse.Namespace) -> int:
     """Run (or resume) an early-exit tuning study and print its Pareto front."""
-    from simnav.trials.tune import load_tune, run_tune
+    from simnav.experiments.tune import load_tune, run_tune
 
     spec = load_tune(Path(args.tune))
     out = check_output_dir(args.out if args.out else Path("results") / "tune" / spec.name)
@@ -195,9 +196,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     base = config_from_dict(load_training_state(args.resume)["training_config"]) if args.resume else None
     overrides = list(args.overrides)
     if args.epochs is not None:
-        overrides.append(f"epochs={args.epochs}")
+        overrides.append(format_override("epochs", args.epochs))
     if args.seed is not None:
-        overrides.append(f"seed={args.seed}")
+        overrides.append(format_override("seed", args.seed))
     cfg = load_training_config(args.config, overrides, base)
     result = train(args.data, args.model, args.out, cfg, resume=args.resume,
                    command=shlex.join(["simnav", *sys.argv[1:]]), init=args.init)

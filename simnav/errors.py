@@ -15,3 +15,11 @@ class WorldError(SimnavError):
 
 class PoseError(SimnavError):
     """A requested robot pose or goal is invalid (inside an obstacle, outside the world)."""
+
+
+class MissingExtraError(SimnavError):
+    """An optional dependency that a command needs is not installed (the message names the extra)."""
+
+
+class ExecutorError(SimnavError):
+    """An executor cannot run trials: e.g. a Ray cluster that cannot be reached."""

@@ -112,7 +112,8 @@ def test_every_model_preset_loads(preset: Path):
 
 @pytest.mark.parametrize("preset", _presets({"sweeps"}), ids=lambda p: p.stem)
 def test_every_sweep_is_valid(preset: Path, tmp_path: Path):
-    from simnav.trials.sweep import load_sweep, sweep_jobs, validate_sweep
+    from simnav.experiments.jobs import sweep_jobs, validate_sweep
+    from simnav.experiments.specs import load_sweep
 
     spec = load_sweep(preset)
     validate_sweep(spec, sweep_jobs(spec, tmp_path))
@@ -127,7 +128,7 @@ def test_every_training_preset_loads(preset: Path):
 
 @pytest.mark.parametrize("preset", _presets({"tune"}), ids=lambda p: p.stem)
 def test_every_tune_file_loads(preset: Path):
-    from simnav.trials.tune import load_tune
+    from simnav.experiments.tune import load_tune
 
     load_tune(preset)
 

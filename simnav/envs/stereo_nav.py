@@ -24,7 +24,8 @@ Reward of one tick (weights in `RewardWeights`)::
 
 Episode end: `terminated` on reaching the goal, and on the first collision when `trial.end_on_collision` is set;
 `truncated` on `timeout` (the world's or `trial.timeout_s`) and on `stuck` (no progress for `trial.stuck_time_s`).
-`info["outcome"]` names it, and `info["metrics"]` then holds the trial's metrics (as in metrics.json).
+`info["outcome"]` names it, and `info["metrics"]` then holds the trial's metrics, a
+`simnav.trials.metrics.TrialMetrics` (its `to_json()` is what a trial's metrics.json holds).
 
 `reset` adds `world`, `scene_seed`, `start` (Pose2D) and `goal_xy` (world frame) to `info`, which with
 `agent_inputs()` is what the agents of `agents/` need. Ground truth is only in `info`: `pose` [x (m), y (m),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import math
@@ -9,20 +10,19 @@ import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
 from simnav.config import SimnavConfig, save_config
 from simnav.errors import PoseError
-from simnav.io import atomic_write_bytes, check_output_dir, finite_json, replaced_output_dir
+from simnav.io import atomic_write_bytes, check_output_dir, replaced_output_dir
 from simnav.sim.scene import check_pose_in_bounds, open_scene
 from simnav.sim.world_sources import resolve_world
 from simnav.sim.world_spec import WorldSpec
 from simnav.trials.agent import Agent, load_agent
 from simnav.trials.loop import TrialLoop
-from simnav.trials.metrics import trial_metrics
+from simnav.trials.metrics import TrialLabels, TrialMetrics, trial_metrics
 from simnav.trials.plots import ground_truth_grid, plot_compute, plot_trajectory
 from simnav.trials.records import StepWriter
 from simnav.trials.shortest_path import shortest_path_length
@@ -37,7 +37,7 @@ class TrialResult:
     """Where a trial wrote its outputs and what it measured."""
 
     out_dir: Path
-    metrics: dict[str, object]
+    metrics: TrialMetrics
 
 
 def validate_goal(spec: WorldSpec, goal_xy: tuple[float, float]) -> None:
@@ -76,7 +76,7 @@ def run_trial(world: str | WorldSpec, cfg: SimnavConfig, out_dir: Path | str, vi
     return TrialResult(out_dir, metrics)
 
 
-def _run_into(spec: WorldSpec, cfg: SimnavConfig, out_dir: Path, video: bool, agent: Agent) -> dict[str, Any]:
+def _run_into(spec: WorldSpec, cfg: SimnavConfig, out_dir: Path, video: bool, agent: Agent) -> TrialMetrics:
     """The trial itself, writing every output file into `out_dir`; returns the metrics."""
     with open_scene(spec, cfg) as scene:
         if scene.world.distance_xy(np.asarray([spec.goal_xy], dtype=float))[0] <= 0.0:
@@ -102,11 +102,10 @@ def _run_into(spec: WorldSpec, cfg: SimnavConfig, out_dir: Path, video: bool, ag
         if clip is not None:
             clip.close()
         shortest = shortest_path_length(obstacles, extent, spec.start, spec.goal_xy, spec.goal_tolerance_m)
-    metrics = trial_metrics(loop.records, loop.summary(outcome, message, wall_s, shortest))
-    metrics["world"] = spec.name
-    metrics["perception"] = cfg.perception.backend
-    metrics["early_exit"] = cfg.early_exit.policy
-    metrics["seed"] = cfg.seed
+    labels = TrialLabels(world=spec.name, perception=cfg.perception.backend, early_exit=cfg.early_exit.policy,
+                         seed=cfg.seed)
+    metrics = dataclasses.replace(trial_metrics(loop.records, loop.summary(outcome, message, wall_s, shortest)),
+                                  labels=labels)
     title = f"{spec.name}: {outcome}, {len(loop.events)} collisions, {loop.now:.1f} s"
     plot_trajectory(out_dir / "trajectory.png", loop.records, obstacles, extent, spec.start, spec.goal_xy,
                     loop.tolerance, loop.events, title,
@@ -115,5 +114,5 @@ def _run_into(spec: WorldSpec, cfg: SimnavConfig, out_dir: Path, video: bool, ag
                                                          f"early exit {cfg.early_exit.policy}")
     # metrics.json is the done marker of a sweep's trial: written last, once every other file exists. Strict
     # JSON: an undefined figure (min_clearance_m in a world without obstacles is infinite) is null.
-    atomic_write_bytes(out_dir / "metrics.json", json.dumps(finite_json(metrics), indent=2).encode())
+    atomic_write_bytes(out_dir / "metrics.json", json.dumps(metrics.to_json(), indent=2).encode())
     return metrics

@@ -76,7 +76,7 @@ def test_driving_to_the_goal_terminates_with_the_goal_bonus_and_metrics():
             obs, reward, terminated, truncated, info = env.step(np.array([1.0, 0.0], dtype=np.float32))
             total += reward
         assert terminated and not truncated and info["outcome"] == "goal"
-        assert info["metrics"]["success"] and info["metrics"]["collisions"] == 0
+        assert info["metrics"].success and info["metrics"].collisions == 0
         # progress ~ 3 m - tolerance, plus the bonus, minus the time penalty of a few seconds
         assert 10.0 + 2.0 < total < 10.0 + 3.0
         with pytest.raises(RuntimeError, match="reset"):
@@ -95,7 +95,7 @@ def test_collision_terminates_with_its_penalty_where_configured():
         assert terminated and info["outcome"] == "collision"
         assert info["collisions"] and info["collisions"][0]["body"] == "wall"
         assert reward < -5.0
-        assert info["metrics"]["collisions"] == 1
+        assert info["metrics"].collisions == 1
     finally:
         env.close()
 

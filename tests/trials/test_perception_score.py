@@ -1,5 +1,6 @@
 """Scoring a tick's perception against the truth: what `trial.score_perception` logs."""
 
+import json
 import math
 from dataclasses import replace
 
@@ -51,30 +52,12 @@ def test_a_scored_trial_logs_each_tick_and_its_means(tmp_path, fast_config):
     cfg = fast_config("perception.backend=sgbm", "trial.latency=none", "trial.timeout_s=2",
                       "trial.score_perception=true")
     m = run_trial(wall_world(wall_x_m=1.5, timeout_s=2.0), cfg, tmp_path / "scored").metrics
-    assert m["scored_ticks"] == m["ticks"]
-    assert 0.0 < m["perception_iou_mean"] < 1.0 and 0.0 < m["near_recall_mean"] <= 1.0
+    assert m.scores.ticks == m.ticks
+    assert 0.0 < m.scores.iou_mean < 1.0 and 0.0 < m.scores.near_recall_mean <= 1.0
+    assert json.loads((tmp_path / "scored" / "metrics.json").read_text())["scored_ticks"] == m.ticks
     plain = run_trial(wall_world(wall_x_m=1.5, timeout_s=2.0), replace(cfg, trial=replace(cfg.trial,
                       score_perception=False)), tmp_path / "plain").metrics
-    assert "perception_iou_mean" not in plain
+    assert plain.scores is None
+    assert "perception_iou_mean" not in json.loads((tmp_path / "plain" / "metrics.json").read_text())
     # scoring runs outside the timed agent call: same commands, same path
-    assert plain["path_length_m"] == pytest.approx(m["path_length_m"], abs=1e-9)
-
-
-def _row(config_id: str, **scores) -> dict:
-    row = {"config_id": config_id, "world": "w", "seed": 0, "outcome": "goal", "success": True, "collisions": 0,
-           "time_to_goal_s": 10.0, "spl": 0.9, "barn_score": None, "path_length_m": 5.0, "min_clearance_m": 0.2,
-           "perception_ms_mean": 20.0, "perceived_tick_fraction": 1.0, "macs_per_sim_s": 0.0,
-           "real_time_factor": 1.0, "message": ""}
-    return {**row, **scores}
-
-
-def test_sweep_tables_show_the_scores_only_when_trials_were_scored():
-    from simnav.trials.summary import summary_markdown
-
-    scored = summary_markdown([_row("a", perception_iou_mean=0.4, near_recall_mean=0.75),
-                               _row("a", perception_iou_mean=0.2, near_recall_mean=0.25)], "s")
-    header, _, row = scored.splitlines()[4:7]
-    assert header.endswith("| tick IoU | near recall |")
-    assert row.split("|")[-3:-1] == [" 0.30 [0.10, 0.50] ", " 0.50 [0.01, 0.99] "]
-    plain = summary_markdown([_row("a")], "s")
-    assert "near recall" not in plain
+    assert plain.path_length_m == pytest.approx(m.path_length_m, abs=1e-9)

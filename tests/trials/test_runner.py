@@ -47,11 +47,11 @@ def test_driving_into_a_wall_records_the_collision_and_its_time(tmp_path, fast_c
     cfg = fast_config("trial.latency=none", "trial.end_on_collision=true")
     result = run_trial(wall_world(wall_x_m=1.5), cfg, tmp_path / "t", agent=ConstantAgent(Twist(0.8, 0.0)))
     m = result.metrics
-    assert m["outcome"] == "collision" and m["collisions"] == 1
-    event = m["collision_events"][0]
-    assert event["body"] == "wall"
+    assert m.outcome == "collision" and m.collisions == 1
+    event = m.collision_events[0]
+    assert event.body == "wall"
     # front of the robot (0.255 m ahead of its centre) reaches the wall 1.5 m away at 0.8 m/s after a short ramp
-    assert 1.2 / 0.8 < event["time_s"] < 1.5 / 0.8 + 0.6
+    assert 1.2 / 0.8 < event.time_s < 1.5 / 0.8 + 0.6
     rows = read_steps(tmp_path / "t" / "steps.csv")
     assert list(rows[0]) == StepRecord.columns()
     for name in ("metrics.json", "config.yaml", "trajectory.png", "compute.png"):
@@ -61,8 +61,8 @@ def test_driving_into_a_wall_records_the_collision_and_its_time(tmp_path, fast_c
 def test_collisions_are_counted_when_the_trial_goes_on(tmp_path, fast_config):
     cfg = fast_config("trial.latency=none", "trial.end_on_collision=false", "trial.stuck_time_s=3")
     m = run_trial(wall_world(wall_x_m=1.0), cfg, tmp_path / "t", agent=ConstantAgent(Twist(0.5, 0.0))).metrics
-    assert m["outcome"] == "stuck"
-    assert m["collisions"] >= 1 and m["time_in_contact_s"] > 1.0
+    assert m.outcome == "stuck"
+    assert m.collisions >= 1 and m.time_in_contact_s > 1.0
     rows = read_steps(tmp_path / "t" / "steps.csv")
     assert any(r["contact_bodies"] == "wall" for r in rows)
 
@@ -92,8 +92,8 @@ def test_latency_none_moves_from_the_first_tick(tmp_path, fast_config):
 def test_an_exception_in_perception_ends_the_trial_as_error_with_logs_kept(tmp_path, fast_config):
     cfg = fast_config("trial.latency=none")
     result = run_trial(open_world(), cfg, tmp_path / "t", agent=ConstantAgent(Twist(0.2, 0.0), fail_at_tick=5))
-    assert result.metrics["outcome"] == "error"
-    assert "perception backend crashed" in result.metrics["message"]
+    assert result.metrics.outcome == "error"
+    assert "perception backend crashed" in result.metrics.message
     assert len(read_steps(tmp_path / "t" / "steps.csv")) == 5
     assert "RuntimeError" in (tmp_path / "t" / "error.txt").read_text()
     assert json.loads((tmp_path / "t" / "metrics.json").read_text())["outcome"] == "error"
@@ -117,9 +117,9 @@ def test_same_seed_same_config_same_steps(tmp_path, fast_config):
 def test_oracle_agent_reaches_an_open_goal(tmp_path, fast_config):
     cfg = fast_config("perception.backend=oracle", "trial.latency=none")
     m = run_trial(open_world(goal_x_m=3.0), cfg, tmp_path / "t").metrics
-    assert m["outcome"] == "goal" and m["collisions"] == 0
-    assert 0.5 < m["spl"] <= 1.0
-    assert m["time_to_goal_s"] < 15
+    assert m.outcome == "goal" and m.collisions == 0
+    assert 0.5 < m.spl <= 1.0
+    assert m.time_to_goal_s < 15
 
 
 @pytest.mark.parametrize("override, error", [
@@ -167,7 +167,7 @@ def test_an_interrupted_trial_leaves_the_previous_run_in_its_folder_whole(tmp_pa
         run_trial(open_world(), fast_config("trial.latency=none", "trial.timeout_s=2", "seed=7"), out,
                   agent=InterruptedAgent(Twist(0.3, 0.0), fail_at_tick=5))
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
-    assert first.metrics["seed"] == 0 and json.loads((out / "metrics.json").read_text())["seed"] == 0
+    assert first.metrics.labels.seed == 0 and json.loads((out / "metrics.json").read_text())["seed"] == 0
     assert [p.name for p in tmp_path.iterdir()] == ["t"]  # no staging folder left behind
     # A complete second run replaces the first as a whole.
     run_trial(open_world(), fast_config("trial.latency=none", "trial.timeout_s=2", "seed=7"), out,
@@ -200,5 +200,5 @@ def test_a_lifted_network_drives_a_trial_with_early_exit(tmp_path, fast_config):
     result = run_trial(open_world(), cfg, tmp_path / "t")
     rows = read_steps(tmp_path / "t" / "steps.csv")
     levels = {int(r["level"]) for r in rows}
-    assert result.metrics["outcome"] == "timeout" and levels <= {1, 2, 3, 4} and len(levels) > 1
+    assert result.metrics.outcome == "timeout" and levels <= {1, 2, 3, 4} and len(levels) > 1
     assert all(float(r["macs"]) > 0 for r in rows)

@@ -15,9 +15,14 @@ import yaml
 
 from simnav import cli
 from simnav.errors import ConfigError
+from simnav.experiments import executors
+from simnav.experiments import jobs as jobs_module
+from simnav.experiments import sweep as sweep_module
+from simnav.experiments.jobs import sweep_jobs, trial_done
+from simnav.experiments.rows import TrialRow
+from simnav.experiments.specs import load_sweep
+from simnav.experiments.sweep import run_sweep
 from simnav.resources import configs_dir
-from simnav.trials import sweep as sweep_module
-from simnav.trials.sweep import load_sweep, run_sweep, sweep_jobs, trial_done
 
 TINY = configs_dir() / "sweeps" / "tiny.yaml"
 # Fields that measure the wall clock of this machine; everything else must match across executors.
@@ -100,16 +105,16 @@ def test_a_failing_trial_is_reported_and_the_others_finish(tmp_path, monkeypatch
 
     monkeypatch.setattr(runner, "run_trial", flaky)
     result = run_sweep(spec, tmp_path, workers=1, progress=False)
-    by_config = {r["config_id"]: r for r in result.rows}
-    assert by_config["policy-hysteresis"]["outcome"] == "failed"
-    assert "injected failure" in by_config["policy-hysteresis"]["message"]
-    assert by_config["policy-always-full"]["outcome"] != "failed"
+    by_config = {r.config_id: r for r in result.rows}
+    assert by_config["policy-hysteresis"].outcome == "failed"
+    assert "injected failure" in by_config["policy-hysteresis"].message
+    assert by_config["policy-always-full"].outcome != "failed"
     assert "injected failure" in (tmp_path / "summary.md").read_text()
     assert "RuntimeError" in (tmp_path / "policy-hysteresis" / "random-cluttered-2" / "seed0" / "error.txt").read_text()
 
     monkeypatch.setattr(runner, "run_trial", real_run_trial)
     again = run_sweep(spec, tmp_path, workers=1, progress=False)
-    assert again.ran == 1 and all(r["outcome"] != "failed" for r in again.rows)  # only the failed one reruns
+    assert again.ran == 1 and all(r.outcome != "failed" for r in again.rows)  # only the failed one reruns
 
 
 def test_ray_executor_without_ray_says_which_extra_to_install(tmp_path, monkeypatch, capsys):
@@ -143,13 +148,14 @@ def test_a_bad_grid_key_is_refused_before_any_trial_runs(tmp_path, monkeypatch):
 
 def test_trials_side_by_side_get_their_share_of_the_cores_unless_the_sweep_sets_it(tmp_path, monkeypatch):
     ran = []
-    monkeypatch.setattr(sweep_module, "available_cores", lambda: 8)
-    monkeypatch.setattr(sweep_module, "run_job", lambda job: ran.append(job) or {})
-    monkeypatch.setattr(sweep_module.multiprocessing, "get_context", lambda kind: InlinePoolContext())
-    monkeypatch.setattr("simnav.trials.summary.write_summary", lambda rows, out, name: None)
+    monkeypatch.setattr(executors, "available_cores", lambda: 8)
+    monkeypatch.setattr(sweep_module, "run_job",
+                        lambda job: ran.append(job) or TrialRow.failed(job.config_id, job.world, job.seed, "not run"))
+    monkeypatch.setattr(executors.multiprocessing, "get_context", lambda kind: InlinePoolContext())
+    monkeypatch.setattr("simnav.experiments.summary.write_summary", lambda rows, out, name: None)
     run_sweep(load_sweep(TINY), tmp_path / "pool", workers=4, progress=False)
     assert ran and all(job.config().perception.threads == 2 for job in ran)  # 8 cores / 4 workers
-    spec = dataclasses.replace(load_sweep(TINY), overrides=(*load_sweep(TINY).overrides, "perception.threads=3"))
+    spec = dataclasses.replace(load_sweep(TINY), set=(*load_sweep(TINY).set, "perception.threads=3"))
     ran.clear()
     run_sweep(spec, tmp_path / "explicit", workers=4, progress=False)
     assert ran and all(job.config().perception.threads == 3 for job in ran)
@@ -168,7 +174,7 @@ class InlinePoolContext:
         return False
 
     def imap_unordered(self, fn, jobs):
-        return (dict(fn(job), config_id=job.config_id, world=job.world, seed=job.seed) for job in jobs)
+        return (fn(job) for job in jobs)
 
 
 def test_resuming_into_trials_made_with_another_configuration_is_refused(tmp_path):
@@ -181,14 +187,14 @@ def test_resuming_into_trials_made_with_another_configuration_is_refused(tmp_pat
     # A finished trial of this sweep, run with 2 perception threads: a resume with another worker count is fine.
     save_config(dataclasses.replace(job, threads=2).config(), folder / "config.yaml")
     (folder / "metrics.json").write_text(json.dumps({"outcome": "timeout"}))
-    sweep_module.check_finished_trials(spec, sweep_jobs(spec, tmp_path))
+    jobs_module.check_finished_trials(spec, sweep_jobs(spec, tmp_path))
     # A setting simnav gained after the trial ran (absent from its config.yaml) is not a difference either.
     saved = yaml.safe_load((folder / "config.yaml").read_text())
     del saved["early_exit"]["max_skip_ticks"]
     (folder / "config.yaml").write_text(yaml.safe_dump(saved))
-    sweep_module.check_finished_trials(spec, sweep_jobs(spec, tmp_path))
+    jobs_module.check_finished_trials(spec, sweep_jobs(spec, tmp_path))
     # The sweep file was edited since: the finished trial does not match any more.
-    edited = dataclasses.replace(spec, overrides=(*spec.overrides, "trial.latency_fixed_s=0.1"))
+    edited = dataclasses.replace(spec, set=(*spec.set, "trial.latency_fixed_s=0.1"))
     with pytest.raises(ConfigError, match=r"1 finished trial.*trial\.latency_fixed_s \(0\.05 there, 0\.1 now\)"):
         run_sweep(edited, tmp_path, progress=False)
     assert not (tmp_path / "sweep.json").exists()  # refused before anything was written

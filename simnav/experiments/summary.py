@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import matplotlib
 
@@ -15,12 +16,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from simnav.experiments.rows import COLUMNS, TrialRow  # noqa: E402
 from simnav.io import atomic_write_bytes  # noqa: E402
 from simnav.trials.plots import save_figure  # noqa: E402
-
-COLUMNS = ("config_id", "world", "seed", "outcome", "success", "collisions", "time_to_goal_s", "spl", "barn_score",
-           "path_length_m", "min_clearance_m", "perception_ms_mean", "perceived_tick_fraction", "macs_per_sim_s",
-           "real_time_factor", "perception_iou_mean", "near_recall_mean", "message")
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -33,8 +31,8 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
-def mean_interval(values: Sequence[float], z: float = 1.96) -> tuple[float, float, float]:
-    """Mean and a normal-approximation 95% interval of the mean; NaN where undefined."""
+def mean_interval(values: Sequence[float | None], z: float = 1.96) -> tuple[float, float, float]:
+    """Mean and a normal-approximation 95% interval of the mean, None and NaN values left out; NaN where undefined."""
     arr = np.asarray([v for v in values if v is not None and not math.isnan(v)], dtype=float)
     if len(arr) == 0:
         return (math.nan, math.nan, math.nan)
@@ -47,9 +45,9 @@ def mean_interval(values: Sequence[float], z: float = 1.96) -> tuple[float, floa
     return (mean, low, mean + half)
 
 
-def _float(value: Any) -> float:
-    """A row's value as a float; NaN when it is missing (None) or empty."""
-    return math.nan if value in (None, "") else float(value)
+def _float(value: float | None) -> float:
+    """A row's value as a float; NaN when it is missing (None)."""
+    return math.nan if value is None else float(value)
 
 
 def _fmt(mean: float, lo: float, hi: float, digits: int = 2) -> str:
@@ -60,41 +58,72 @@ def _fmt(mean: float, lo: float, hi: float, digits: int = 2) -> str:
     return f"{mean:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
-def per_config(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Aggregate trial rows by configuration."""
+Interval = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class ConfigSummary:
+    """One configuration of a sweep over its worlds and seeds: rates, and means with 95% intervals.
+
+    Intervals are (mean, low, high), NaN where undefined; rates and means leave the failed trials out.
+    """
+
+    config_id: str
+    trials: int
+    failed: int
+    success: float
+    success_ci: tuple[float, float]
+    collisions: Interval
+    collision_rate: float
+    timeout_rate: float
+    barn_score: Interval
+    spl: Interval
+    time_to_goal_s: Interval
+    perception_ms: Interval
+    perceived_ticks: Interval
+    gmacs_per_sim_s: Interval
+    perception_iou: Interval
+    near_recall: Interval
+
+
+def _rate(ran: Sequence[TrialRow], outcomes: tuple[str, ...]) -> float:
+    return sum(1 for r in ran if r.outcome in outcomes) / len(ran) if ran else math.nan
+
+
+def per_config(rows: Sequence[TrialRow]) -> list[ConfigSummary]:
+    """Aggregate trial rows by configuration, in the order the configurations first appear."""
     out = []
-    for cid in dict.fromkeys(r["config_id"] for r in rows):
-        group = [r for r in rows if r["config_id"] == cid]
-        ran = [r for r in group if r["outcome"] != "failed"]
-        successes = sum(1 for r in ran if r["success"])
-        out.append({
-            "config_id": cid, "trials": len(group), "failed": len(group) - len(ran),
-            "success": (successes / len(ran)) if ran else math.nan,
-            "success_ci": wilson_interval(successes, len(ran)),
-            "collisions": mean_interval([float(r["collisions"]) for r in ran]),
-            "collision_rate": (sum(1 for r in ran if r["outcome"] == "collision") / len(ran)) if ran else math.nan,
-            "timeout_rate": (sum(1 for r in ran if r["outcome"] in ("timeout", "stuck")) / len(ran))
-            if ran else math.nan,
-            "barn_score": mean_interval([r["barn_score"] for r in ran if r.get("barn_score") is not None]),
-            "spl": mean_interval([float(r["spl"]) for r in ran]),
-            "time_to_goal_s": mean_interval([r["time_to_goal_s"] for r in ran if r["success"]]),
-            "perception_ms": mean_interval([r["perception_ms_mean"] for r in ran]),
-            "perceived_ticks": mean_interval([_float(r.get("perceived_tick_fraction")) for r in ran]),
-            "gmacs_per_sim_s": mean_interval([float(r["macs_per_sim_s"]) / 1e9 for r in ran]),
-            "perception_iou": mean_interval([_float(r.get("perception_iou_mean")) for r in ran]),
-            "near_recall": mean_interval([_float(r.get("near_recall_mean")) for r in ran]),
-        })
+    for cid in dict.fromkeys(r.config_id for r in rows):
+        group = [r for r in rows if r.config_id == cid]
+        ran = [r for r in group if r.outcome != "failed"]
+        successes = sum(1 for r in ran if r.success)
+        out.append(ConfigSummary(
+            config_id=cid, trials=len(group), failed=len(group) - len(ran),
+            success=(successes / len(ran)) if ran else math.nan,
+            success_ci=wilson_interval(successes, len(ran)),
+            collisions=mean_interval([float(r.collisions) for r in ran]),
+            collision_rate=_rate(ran, ("collision",)),
+            timeout_rate=_rate(ran, ("timeout", "stuck")),
+            barn_score=mean_interval([r.barn_score for r in ran if r.barn_score is not None]),
+            spl=mean_interval([float(r.spl) for r in ran]),
+            time_to_goal_s=mean_interval([r.time_to_goal_s for r in ran if r.success]),
+            perception_ms=mean_interval([r.perception_ms_mean for r in ran]),
+            perceived_ticks=mean_interval([_float(r.perceived_tick_fraction) for r in ran]),
+            gmacs_per_sim_s=mean_interval([float(r.macs_per_sim_s) / 1e9 for r in ran]),
+            perception_iou=mean_interval([_float(r.perception_iou_mean) for r in ran]),
+            near_recall=mean_interval([_float(r.near_recall_mean) for r in ran]),
+        ))
     return out
 
 
-def summary_markdown(rows: Sequence[dict[str, Any]], name: str) -> str:
+def summary_markdown(rows: Sequence[TrialRow], name: str) -> str:
     """The per-configuration table (means with 95% intervals over worlds and seeds).
 
     Trials run with `trial.score_perception` add two columns: tick IoU and near recall (per trial means over its
     perceived ticks, then the mean over trials).
     """
     configs = per_config(rows)
-    scored = any(not math.isnan(c["perception_iou"][0]) for c in configs)
+    scored = any(not math.isnan(c.perception_iou[0]) for c in configs)
     lines = [f"# Sweep {name}", "",
              "Per configuration, over its worlds and seeds; [95% interval] (Wilson for rates, normal for means). "
              "Perception ms: mean per control tick, a tick the early-exit policy skipped counting 0; perceived "
@@ -107,38 +136,38 @@ def summary_markdown(rows: Sequence[dict[str, Any]], name: str) -> str:
              + (" tick IoU | near recall |" if scored else ""),
              "|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|---|" if scored else "")]
     for c in configs:
-        lo, hi = c["success_ci"]
-        failed = f" ({c['failed']} failed)" if c["failed"] else ""
-        lines.append(f"| {c['config_id']} | {c['trials']}{failed} | {_fmt(c['success'], lo, hi)} "
-                     f"| {_fmt(*c['collisions'])} | {c['collision_rate']:.2f} | {c['timeout_rate']:.2f} "
-                     f"| {_fmt(*c['barn_score'], digits=3)} | {_fmt(*c['spl'])} "
-                     f"| {_fmt(*c['time_to_goal_s'], digits=1)} "
-                     f"| {_fmt(*c['perception_ms'], digits=1)} | {_fmt(*c['perceived_ticks'])} "
-                     f"| {_fmt(*c['gmacs_per_sim_s'])} |"
-                     + (f" {_fmt(*c['perception_iou'])} | {_fmt(*c['near_recall'])} |" if scored else ""))
-    failures = [r for r in rows if r["outcome"] == "failed"]
+        lo, hi = c.success_ci
+        failed = f" ({c.failed} failed)" if c.failed else ""
+        lines.append(f"| {c.config_id} | {c.trials}{failed} | {_fmt(c.success, lo, hi)} "
+                     f"| {_fmt(*c.collisions)} | {c.collision_rate:.2f} | {c.timeout_rate:.2f} "
+                     f"| {_fmt(*c.barn_score, digits=3)} | {_fmt(*c.spl)} "
+                     f"| {_fmt(*c.time_to_goal_s, digits=1)} "
+                     f"| {_fmt(*c.perception_ms, digits=1)} | {_fmt(*c.perceived_ticks)} "
+                     f"| {_fmt(*c.gmacs_per_sim_s)} |"
+                     + (f" {_fmt(*c.perception_iou)} | {_fmt(*c.near_recall)} |" if scored else ""))
+    failures = [r for r in rows if r.outcome == "failed"]
     if failures:
-        lines += ["", "Failed trials:", ""] + [f"- {r['config_id']} / {r['world']} / seed {r['seed']}: {r['message']}"
+        lines += ["", "Failed trials:", ""] + [f"- {r.config_id} / {r.world} / seed {r.seed}: {r.message}"
                                                for r in failures]
     return "\n".join(lines) + "\n"
 
 
-def plot_compute_vs_safety(rows: Sequence[dict[str, Any]], path: Path) -> None:
+def plot_compute_vs_safety(rows: Sequence[TrialRow], path: Path) -> None:
     """Success and collisions against perception compute, one point per configuration, Pareto front marked."""
     configs = per_config(rows)
-    x = np.array([c["gmacs_per_sim_s"][0] for c in configs])
-    x_err = _error_bars(x, [c["gmacs_per_sim_s"][1:] for c in configs])
-    success = np.array([c["success"] for c in configs])
-    collisions = np.array([c["collisions"][0] for c in configs])
+    x = np.array([c.gmacs_per_sim_s[0] for c in configs])
+    x_err = _error_bars(x, [c.gmacs_per_sim_s[1:] for c in configs])
+    success = np.array([c.success for c in configs])
+    collisions = np.array([c.collisions[0] for c in configs])
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=110)
     for ax, y, bounds, label, better_high in (
-            (axes[0], success, [c["success_ci"] for c in configs], "success rate", True),
-            (axes[1], collisions, [c["collisions"][1:] for c in configs], "collisions per trial", False)):
+            (axes[0], success, [c.success_ci for c in configs], "success rate", True),
+            (axes[1], collisions, [c.collisions[1:] for c in configs], "collisions per trial", False)):
         ax.errorbar(x, y, xerr=x_err, yerr=_error_bars(y, bounds), fmt="o", color="tab:blue", ecolor="0.6",
                     elinewidth=1, capsize=2, label="mean, 95% interval")
         for (xi, yi, c), rank in zip(zip(x, y, configs, strict=True), _label_ranks(x, y), strict=True):
             # Points close together get their labels stacked instead of printed over each other.
-            ax.annotate(c["config_id"], (xi, yi), fontsize=7, xytext=(4, 4 + 9 * rank), textcoords="offset points")
+            ax.annotate(c.config_id, (xi, yi), fontsize=7, xytext=(4, 4 + 9 * rank), textcoords="offset points")
         front = pareto_front(x, y if better_high else -y)
         order = front[np.argsort(x[front])]
         ax.plot(x[order], y[order], "-o", color="tab:red", lw=1, ms=4, label="Pareto front", zorder=3)
@@ -187,13 +216,16 @@ def pareto_front(cost: np.ndarray, benefit: np.ndarray) -> np.ndarray:
     return np.array(keep, dtype=int)
 
 
-def write_summary(rows: Sequence[dict[str, Any]], out_dir: Path, name: str) -> None:
-    """Write summary.csv, summary.md and compute_vs_safety.png into `out_dir` (each atomically)."""
+def write_summary(rows: Sequence[TrialRow], out_dir: Path, name: str) -> None:
+    """Write summary.csv, summary.md and compute_vs_safety.png into `out_dir` (each atomically).
+
+    summary.csv has a row per trial in the columns of TrialRow; a None figure is an empty cell.
+    """
     buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=COLUMNS, extrasaction="ignore")
+    writer = csv.DictWriter(buffer, fieldnames=COLUMNS)
     writer.writeheader()
     for row in rows:
-        writer.writerow(row)
+        writer.writerow(dataclasses.asdict(row))
     atomic_write_bytes(out_dir / "summary.csv", buffer.getvalue().encode())
     atomic_write_bytes(out_dir / "summary.md", summary_markdown(rows, name).encode())
     if rows:

@@ -8,7 +8,9 @@ import yaml
 from simnav import cli
 from simnav.config import SimnavConfig, load_config
 from simnav.errors import ConfigError
-from simnav.trials.tune import load_tune, point_objectives, run_tune
+from simnav.experiments.objectives import point_objectives
+from simnav.experiments.rows import TrialRow
+from simnav.experiments.tune import load_tune, run_tune
 
 optuna = pytest.importorskip("optuna", reason="the tune extra is not installed")
 
@@ -49,7 +51,7 @@ def test_a_tune_run_on_sqlite_resumes_and_the_study_holds_the_union(tmp_path):
     assert (out / "pareto.md").read_text().startswith("# Tuning tiny-tune: Pareto front")
     assert (out / "pareto.png").stat().st_size > 0
     preset = load_config(SimnavConfig, [second.preset])
-    chosen = second.chosen["params"]
+    chosen = second.chosen.params
     assert preset.early_exit.policy == "hysteresis"
     assert preset.early_exit.clear_ticks_to_coarsen == chosen["early_exit.clear_ticks_to_coarsen"]
     assert preset.early_exit.lookahead_s == pytest.approx(chosen["early_exit.lookahead_s"])
@@ -57,22 +59,23 @@ def test_a_tune_run_on_sqlite_resumes_and_the_study_holds_the_union(tmp_path):
 
 
 def test_objectives_are_means_over_the_point_and_failures_fail_the_point():
-    rows = [{"outcome": "goal", "success": True, "collisions": 0, "macs_per_sim_s": 3e9, "world": "a", "seed": 0},
-            {"outcome": "collision", "success": False, "collisions": 2, "macs_per_sim_s": 1e9, "world": "b",
-             "seed": 0}]
+    rows = [TrialRow(config_id="p", world="a", seed=0, outcome="goal", success=True, collisions=0,
+                     macs_per_sim_s=3e9),
+            TrialRow(config_id="p", world="b", seed=0, outcome="collision", success=False, collisions=2,
+                     macs_per_sim_s=1e9)]
     assert point_objectives(rows) == pytest.approx((2.0, 0.5, 1.0))
-    with pytest.raises(RuntimeError, match="1 of 3 simulation trials failed"):
-        point_objectives([*rows, {"outcome": "failed", "world": "c", "seed": 1, "message": "boom"}])
+    with pytest.raises(RuntimeError, match="1 of 3 simulation trials failed, e.g. c seed 1: boom"):
+        point_objectives([*rows, TrialRow.failed("p", "c", 1, "boom")])
 
 
 @pytest.mark.parametrize(("changes", "message"), [
     ({"params": {"early_exit.no_such_key": {"type": "int", "low": 1, "high": 2}}}, "no_such_key"),
-    ({"params": {}}, "search space is empty"),
+    ({"params": {}}, "params: the search space is empty"),
     ({"params": {"early_exit.clear_ticks_to_coarsen": {"type": "int", "low": 0, "high": 5}}},
      "clear_ticks_to_coarsen"),
     ({"params": {"early_exit.lookahead_s": {"type": "float", "low": 2.0, "high": 1.0}}}, "above high"),
-    ({"worlds": []}, "worlds"),
-    ({"budget": 3}, "unknown key 'budget'"),
+    ({"worlds": []}, "worlds: must not be empty"),
+    ({"budget": 3}, "budget: unknown key"),
 ])
 def test_bad_tune_files_are_refused_naming_the_key(tmp_path, changes, message):
     with pytest.raises(ConfigError, match=message):
@@ -97,5 +100,5 @@ def test_the_shipped_tune_file_loads():
     from simnav.resources import configs_dir
 
     spec = load_tune(configs_dir() / "tune" / "hysteresis.yaml")
-    assert {p.key for p in spec.params} >= {"early_exit.clear_ticks_to_coarsen", "early_exit.lookahead_s",
+    assert set(spec.params) >= {"early_exit.clear_ticks_to_coarsen", "early_exit.lookahead_s",
                                             "early_exit.skip_ticks_when_clear"}

@@ -1,9 +1,9 @@
 """Run sweep trials as Ray tasks: on this machine (a local Ray instance) or on a cluster (`--address auto|ADDR`).
 
-Each trial is one task with `num_cpus=1` that calls `simnav.trials.sweep.run_job`, the function the local process
-pool runs, so outputs, failure rows and resume semantics are the same. A worker process runs one task and exits
-(`max_calls=1`), as the local pool's `maxtasksperchild=1` does: every trial gets a clean interpreter and its own
-pybullet client.
+Each trial is one task with `num_cpus=1` that calls `simnav.experiments.jobs.run_job`, the function the local
+process pool runs, so outputs, failure rows and resume semantics are the same. A worker process runs one task and
+exits (`max_calls=1`), as the local pool's `maxtasksperchild=1` does: every trial gets a clean interpreter and its
+own pybullet client.
 
 On a cluster of several machines, every node needs simnav installed (the same version) and the sweep's output
 folder on a shared filesystem: the tasks write their trial folders themselves and the driver reads them back.
@@ -17,21 +17,13 @@ from collections.abc import Callable, Iterator, Sequence
 from types import ModuleType
 from typing import Any, TypeVar
 
-from simnav.errors import SimnavError
+from simnav.errors import ExecutorError, MissingExtraError
 
 log = logging.getLogger(__name__)
 
 RAY_MISSING = "install the ray extra: pip install 'simnav[ray]'"
 
 J = TypeVar("J")
-
-
-class MissingExtraError(SimnavError):
-    """An optional dependency that a command needs is not installed."""
-
-
-class ExecutorError(SimnavError):
-    """The executor cannot run trials: e.g. a Ray cluster that cannot be reached."""
 
 
 def import_ray() -> ModuleType:

@@ -1,0 +1,85 @@
+"""Executors of a sweep's trials: each maps `run_job` over the jobs and yields the rows as trials finish.
+
+`LocalExecutor` runs the trials in this process (one worker) or on a pool of fresh processes; `RayExecutor`
+(simnav.experiments.ray_executor, the ray extra) as one Ray task per trial. Every executor runs one trial per
+process (with one worker: this one), so every trial gets a clean interpreter and its own pybullet client.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any, Protocol, TypeVar
+
+from simnav.errors import ConfigError
+
+J = TypeVar("J")
+
+
+class Executor(Protocol):
+    """What a sweep needs of an executor."""
+
+    def imap_unordered(self, fn: Callable[[J], Any], jobs: Sequence[J]) -> Iterator[Any]:
+        """Run `fn(job)` for every job; yield the results as they finish."""
+        ...
+
+    def close(self) -> None:
+        """Release what the executor holds (processes, a Ray instance it started)."""
+        ...
+
+
+def available_cores() -> int:
+    """Cores this process may run on (the affinity mask where the OS has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+class LocalExecutor:
+    """Trials on this machine: in this process with one worker, else on a pool of `workers` fresh processes."""
+
+    def __init__(self, workers: int = 1) -> None:
+        self.workers = workers
+
+    def imap_unordered(self, fn: Callable[[J], Any], jobs: Sequence[J]) -> Iterator[Any]:
+        """Run `fn(job)` for every job; yield the results as they finish."""
+        if self.workers <= 1:
+            for job in jobs:
+                yield fn(job)
+            return
+        context = multiprocessing.get_context("spawn")
+        # One task per process: every trial gets a clean interpreter and pybullet client.
+        with context.Pool(processes=self.workers, maxtasksperchild=1) as pool:
+            yield from pool.imap_unordered(fn, jobs)
+
+    def close(self) -> None:
+        """Nothing to release: a pool lives only while its results are read."""
+
+    def __enter__(self) -> LocalExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def open_executor(kind: str, workers: int = 1, address: str | None = None) -> Executor:
+    """The executor a sweep asked for, connected: an unreachable Ray cluster fails here, before anything is written.
+
+    Args:
+        kind: "local" (a process pool on this machine) or "ray" (one Ray task per trial).
+        workers: trials at once on the local pool, or the CPUs of a local Ray instance (1: all cores).
+        address: with "ray", the cluster to join ("auto" or host:port); None starts Ray on this machine.
+
+    Raises:
+        ConfigError: an unknown kind.
+        MissingExtraError / ExecutorError: Ray is not installed or cannot be reached.
+    """
+    if kind == "local":
+        return LocalExecutor(workers)
+    if kind == "ray":
+        from simnav.experiments.ray_executor import RayExecutor  # noqa: PLC0415 - optional dependency
+
+        return RayExecutor.connect(address, num_cpus=workers if address is None and workers > 1 else None)
+    raise ConfigError(f"executor {kind!r}: choose local or ray")
