@@ -16,6 +16,8 @@ from simnav.errors import ConfigError
 
 J = TypeVar("J")
 
+EXECUTORS = ("local", "ray")
+
 
 class Executor(Protocol):
     """What a sweep needs of an executor."""
@@ -64,6 +66,16 @@ class LocalExecutor:
         self.close()
 
 
+def check_executor(kind: str) -> None:
+    """Refuse an executor name that is not one of EXECUTORS.
+
+    Raises:
+        ConfigError: naming the choices.
+    """
+    if kind not in EXECUTORS:
+        raise ConfigError(f"executor {kind!r}: choose {' or '.join(EXECUTORS)}")
+
+
 def open_executor(kind: str, workers: int = 1, address: str | None = None) -> Executor:
     """The executor a sweep asked for, connected: an unreachable Ray cluster fails here, before anything is written.
 
@@ -76,10 +88,9 @@ def open_executor(kind: str, workers: int = 1, address: str | None = None) -> Ex
         ConfigError: an unknown kind.
         MissingExtraError / ExecutorError: Ray is not installed or cannot be reached.
     """
+    check_executor(kind)
     if kind == "local":
         return LocalExecutor(workers)
-    if kind == "ray":
-        from simnav.experiments.ray_executor import RayExecutor  # noqa: PLC0415 - optional dependency
+    from simnav.experiments.ray_executor import RayExecutor  # noqa: PLC0415 - optional dependency
 
-        return RayExecutor.connect(address, num_cpus=workers if address is None and workers > 1 else None)
-    raise ConfigError(f"executor {kind!r}: choose local or ray")
+    return RayExecutor.connect(address, num_cpus=workers if address is None and workers > 1 else None)

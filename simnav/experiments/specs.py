@@ -35,13 +35,14 @@ import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from simnav.config import build_config, format_override, read_yaml_mapping
 from simnav.config import spec as setting
 from simnav.errors import ConfigError
 
 SAMPLERS = ("tpe", "nsga2", "random")
+S = TypeVar("S", "SweepSpec", "TuneSpec")
 # Sections the hand-written parsers before these dataclasses took as empty when null: a YAML section whose entries
 # are all commented out reads as null, and such files keep loading.
 _EMPTY_WHEN_NULL = ("configs", "set", "grid")
@@ -202,7 +203,7 @@ class TuneSpec:
                          worlds=self.worlds, seeds=self.seeds)
 
 
-def _read_spec(cls: type[Any], path: Path, what: str) -> Any:
+def _read_spec(cls: type[S], path: Path, what: str) -> S:
     """Read a sweep or tune file into `cls`: defaults, the file, preset paths resolved against its folder."""
     data = read_yaml_mapping(path)
     data = {k: v for k, v in data.items() if not (k in _EMPTY_WHEN_NULL and v is None)}

@@ -20,6 +20,9 @@ from simnav.experiments.rows import COLUMNS, TrialRow  # noqa: E402
 from simnav.io import atomic_write_bytes  # noqa: E402
 from simnav.trials.plots import save_figure  # noqa: E402
 
+#: (mean, low, high) of a 95% interval.
+Interval = tuple[float, float, float]
+
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
     """95% Wilson score interval of a success rate (sound for small n and rates near 0 or 1)."""
@@ -31,7 +34,7 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
-def mean_interval(values: Sequence[float | None], z: float = 1.96) -> tuple[float, float, float]:
+def mean_interval(values: Sequence[float | None], z: float = 1.96) -> Interval:
     """Mean and a normal-approximation 95% interval of the mean, None and NaN values left out; NaN where undefined."""
     arr = np.asarray([v for v in values if v is not None and not math.isnan(v)], dtype=float)
     if len(arr) == 0:
@@ -56,9 +59,6 @@ def _fmt(mean: float, lo: float, hi: float, digits: int = 2) -> str:
     if math.isnan(lo):
         return f"{mean:.{digits}f}"
     return f"{mean:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
-
-
-Interval = tuple[float, float, float]
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,6 @@ from pathlib import Path
 from tqdm import tqdm
 
 from simnav.config import to_dict
-from simnav.errors import ConfigError
 from simnav.experiments import executors
 from simnav.experiments.jobs import (
     TrialJob,
@@ -35,8 +34,6 @@ from simnav.experiments.jobs import (
 from simnav.experiments.rows import TrialRow
 from simnav.experiments.specs import SweepSpec
 from simnav.io import atomic_write_bytes
-
-EXECUTORS = ("local", "ray")
 
 
 @dataclass
@@ -80,26 +77,26 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, workers: int = 1, progress: 
     """
     from simnav.experiments.summary import write_summary  # noqa: PLC0415 - matplotlib only when summarising
 
-    if executor not in EXECUTORS:
-        raise ConfigError(f"executor {executor!r}: choose {' or '.join(EXECUTORS)}")
+    executors.check_executor(executor)  # before the checks that resolve every config
     out_dir = Path(out_dir)
     jobs = sweep_jobs(spec, out_dir)
     validate_sweep(spec, jobs)
     check_finished_trials(spec, jobs)
     todo = [] if summary_only else trials_to_run(spec, jobs, workers, executor)
-    runner = executors.open_executor(executor, workers, address) if todo else None
+    # Connected before anything is written: an unreachable Ray cluster leaves no output folder behind.
+    pool = executors.open_executor(executor, workers, address) if todo else None
+    fresh: dict[tuple[str, str, int], TrialRow] = {}
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
         atomic_write_bytes(out_dir / "sweep.json", json.dumps(to_dict(spec), indent=2).encode())
-        fresh: dict[tuple[str, str, int], TrialRow] = {}
-        with tqdm(total=len(todo), unit="trial", disable=not progress or not todo,
-                  desc=f"sweep {spec.name}") as bar:
-            for row in runner.imap_unordered(run_job, todo) if runner is not None else ():
-                fresh[row.key] = row
-                bar.update(1)
+        if pool is not None:
+            with tqdm(total=len(todo), unit="trial", disable=not progress, desc=f"sweep {spec.name}") as bar:
+                for row in pool.imap_unordered(run_job, todo):
+                    fresh[row.key] = row
+                    bar.update(1)
     finally:
-        if runner is not None:
-            runner.close()
+        if pool is not None:
+            pool.close()
     rows = []
     for job in jobs:
         key = (job.config_id, job.world, job.seed)
