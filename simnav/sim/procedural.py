@@ -16,7 +16,7 @@ import numpy as np
 from scipy import ndimage
 
 from simnav.errors import WorldError
-from simnav.sim.meshes import SolidIndex
+from simnav.sim.solids import SolidIndex
 from simnav.sim.textures import random_surface
 from simnav.sim.world_spec import ObstacleSpec, SurfaceSpec, WorldSpec, wall_obstacle
 from simnav.types import Pose2D

@@ -25,7 +25,6 @@ import pybullet as p
 from simnav.config import WorldConfig
 from simnav.errors import WorldError
 from simnav.sim.meshes import (
-    SolidIndex,
     UVMesh,
     box_mesh,
     cylinder_mesh,
@@ -34,6 +33,7 @@ from simnav.sim.meshes import (
     sphere_mesh,
     write_obj,
 )
+from simnav.sim.solids import SolidIndex
 from simnav.sim.textures import make_texture, random_surface
 from simnav.sim.world_spec import ObstacleSpec, SurfaceSpec, WorldSpec
 from simnav.types import Lighting

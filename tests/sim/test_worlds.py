@@ -137,7 +137,7 @@ def test_contains_and_distance_on_known_primitives(client: int) -> None:
 
 
 def test_box_distance_matches_brute_force() -> None:
-    from simnav.sim.meshes import SolidIndex
+    from simnav.sim.solids import SolidIndex
 
     rng = np.random.default_rng(1)
     boxes = [ObstacleSpec(f"b{i}", "box", (*rng.uniform(-3, 3, 2), 0.4), yaw_rad=float(rng.uniform(-3, 3)),
