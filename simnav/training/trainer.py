@@ -475,176 +475,248 @@ def train(data_dir: Path | str | Sequence[Path | str], model_preset: str, out_di
     # instead of failing the run.
     torch.use_deterministic_algorithms(cfg.deterministic, warn_only=True)
     try:
-        return _train_loop(cfg, model_cfg, model_preset, out, device, payload, resume, command, train_set,
-                           val_set, fingerprint, initial, init)
+        return _TrainingRun(cfg, model_cfg, model_preset, out, device, payload, resume, command, train_set,
+                            val_set, fingerprint, initial, init).run()
     finally:
         torch.use_deterministic_algorithms(deterministic_before)
 
 
-def _train_loop(cfg: TrainingConfig, model_cfg: StereoVoxelNetConfig, model_preset: str, out: Path,
-                device: torch.device, payload: dict[str, Any] | None, resume: Path | str | None, command: str,
-                train_set: Dataset, val_set: Dataset | None, fingerprint: dict[str, Any],
-                initial: dict[str, torch.Tensor] | None, init: Path | str | None) -> TrainResult:
-    """The body of `train` once every input has been checked."""
-    camera = calib_camera(train_set.calib)
-    model = build_model(model_cfg, seed=cfg.seed)
-    if initial is not None:
+class _TrainingRun:
+    """The body of `train` once every input has been checked: the model, its optimizer and the loop's state.
+
+    The order of construction is the order the random generators are drawn from (the model's initial weights,
+    then the default generator or the resumed generator states), which exact resume depends on.
+
+    Attributes:
+        step: optimizer steps done in total (including those before a resume).
+        epoch: completed epochs.
+        batch_in_epoch: batches of the current epoch done.
+        samples_seen: training samples seen in total.
+        best: lowest validation loss of the kind that picks best.pt, or None.
+        last_val: the latest validation.
+        history: the latest and the best validation summaries, stored in checkpoints.
+    """
+
+    def __init__(self, cfg: TrainingConfig, model_cfg: StereoVoxelNetConfig, model_preset: str, out: Path,
+                 device: torch.device, payload: dict[str, Any] | None, resume: Path | str | None, command: str,
+                 train_set: Dataset, val_set: Dataset | None, fingerprint: dict[str, Any],
+                 initial: dict[str, torch.Tensor] | None, init: Path | str | None) -> None:
+        """Build the model and optimizer, restore a resumed state, and write the run's settings files."""
+        self.cfg, self.model_cfg, self.model_preset, self.out = cfg, model_cfg, model_preset, out
+        self.device, self.command, self.fingerprint = device, command, fingerprint
+        self.camera = calib_camera(train_set.calib)
+        self.model = self._build_model(initial, init)
+        self.optimizer = torch.optim.Adam([p for p in self.model.parameters() if p.requires_grad], lr=cfg.lr,
+                                          betas=(cfg.beta1, cfg.beta2), weight_decay=cfg.weight_decay)
+        self.batches_per_epoch = len(train_set) // cfg.batch_size
+        planned = cfg.epochs * self.batches_per_epoch
+        self.total_steps = min(planned, cfg.max_steps) if cfg.max_steps else planned
+        self.scheduler = torch.optim.lr_scheduler.LambdaLR(self.optimizer, lr_factor(cfg, self.total_steps))
+        self.step, self.epoch, self.batch_in_epoch, self.samples_seen, self.wall_before = 0, 0, 0, 0, 0.0
+        self.best: float | None = None
+        self.history: dict[str, Any] = {}
+        self.last_val: ValResult | None = None
+        self._restore(payload, resume)
+        if cfg.freeze_front_end:
+            # After the resumed weights are in: the cache is keyed by the front end's weights.
+            cache_dir = out / CACHE_DIR
+            train_set = build_volume_cache(self.model, train_set, cache_dir, "train", device, cfg.val_batch_size,
+                                           cfg.num_workers, cfg.progress)
+            if val_set is not None:
+                val_set = build_volume_cache(self.model, val_set, cache_dir, "val", device, cfg.val_batch_size,
+                                             cfg.num_workers, cfg.progress)
+        self.train_set, self.val_set = train_set, val_set
+        self.ckpt_dir = out / "checkpoints"
+        self.last_path, self.best_path = self.ckpt_dir / "last.pt", self.ckpt_dir / "best.pt"
+        self._write_run_files(resume, init, resumed=payload is not None)
+        self.grid = model_cfg.grid()
+        self.val_subset = subset_indices(len(val_set), cfg.val_subset) if val_set is not None else []
+        self.val_full = subset_indices(len(val_set), cfg.val_max_samples) if val_set is not None else []
+        # The periodic subset picks best.pt when there is one, else the end-of-epoch validation.
+        self.best_kind = "subset" if cfg.val_every_steps else "epoch"
+        self.loss_options = loss_options(cfg, self.grid)
+        self.stop = _StopFlag()
+        self.steps_this_call = 0
+        self.t_start = time.perf_counter()
+
+    # ------------------------------------------------------------------ set-up
+
+    def _build_model(self, initial: dict[str, torch.Tensor] | None, init: Path | str | None) -> StereoVoxelNet:
+        """The network from the preset's seed or the initial weights, in training mode on the device."""
+        cfg = self.cfg
+        model = build_model(self.model_cfg, seed=cfg.seed)
+        if initial is not None:
+            try:
+                model.load_state_dict(initial)
+            except RuntimeError as exc:
+                raise CheckpointError(f"initial weights {init} do not fit the network: "
+                                      f"{str(exc).splitlines()[0]}") from None
+        model.set_decoder_mode(cfg.decoder)
+        model.decoder.union_with_predictions = cfg.train_masks == "union"
+        model.to(self.device)
+        set_training_mode(model, cfg.freeze_front_end_norm)
+        if cfg.freeze_front_end:
+            for p in front_end_parameters(model):
+                p.requires_grad_(False)
+        return model
+
+    def _restore(self, payload: dict[str, Any] | None, resume: Path | str | None) -> None:
+        """Seed a new run, or load a resumed run's weights, optimizer, schedule, position and generators."""
+        if payload is None:
+            # simnav draws from explicit generators; seeding the default one covers any library code that does not.
+            torch.manual_seed(self.cfg.seed)
+            return
         try:
-            model.load_state_dict(initial)
-        except RuntimeError as exc:
-            raise CheckpointError(f"initial weights {init} do not fit the network: "
-                                  f"{str(exc).splitlines()[0]}") from None
-    model.set_decoder_mode(cfg.decoder)
-    model.decoder.union_with_predictions = cfg.train_masks == "union"
-    model.to(device)
-    set_training_mode(model, cfg.freeze_front_end_norm)
-    if cfg.freeze_front_end:
-        for p in front_end_parameters(model):
-            p.requires_grad_(False)
-    optimizer = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr,
-                                 betas=(cfg.beta1, cfg.beta2), weight_decay=cfg.weight_decay)
-    batches_per_epoch = len(train_set) // cfg.batch_size
-    planned = cfg.epochs * batches_per_epoch
-    total_steps = min(planned, cfg.max_steps) if cfg.max_steps else planned
-    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lr_factor(cfg, total_steps))
-    step, epoch, batch_in_epoch, samples_seen, wall_before = 0, 0, 0, 0, 0.0
-    best: float | None = None
-    history: dict[str, Any] = {}
-    if payload is None:
-        # simnav draws from explicit generators; seeding the default one covers any library code that does not.
-        torch.manual_seed(cfg.seed)
-    else:
-        try:
-            model.load_state_dict(payload["state_dict"])
-            optimizer.load_state_dict(payload["optimizer"])
-            scheduler.load_state_dict(payload["scheduler"])
+            self.model.load_state_dict(payload["state_dict"])
+            self.optimizer.load_state_dict(payload["optimizer"])
+            self.scheduler.load_state_dict(payload["scheduler"])
         except (RuntimeError, ValueError, KeyError) as exc:
             raise CheckpointError(f"checkpoint {resume}: state does not fit this run: "
                                   f"{str(exc).splitlines()[0]}") from None
-        step, epoch, batch_in_epoch = int(payload["step"]), int(payload["epoch"]), int(payload["batch_in_epoch"])
-        samples_seen, wall_before = int(payload["samples_seen"]), float(payload.get("wall_s", 0.0))
-        best = payload.get("best_val_loss")
-        history = dict(payload.get("history", {}))
+        self.step, self.epoch = int(payload["step"]), int(payload["epoch"])
+        self.batch_in_epoch = int(payload["batch_in_epoch"])
+        self.samples_seen, self.wall_before = int(payload["samples_seen"]), float(payload.get("wall_s", 0.0))
+        self.best = payload.get("best_val_loss")
+        self.history = dict(payload.get("history", {}))
         set_rng_state(payload["rng"])
-        if payload.get("dataset", {}).get("ids_sha256") != fingerprint["ids_sha256"]:
+        if payload.get("dataset", {}).get("ids_sha256") != self.fingerprint["ids_sha256"]:
             log.warning("resuming on other training samples than the checkpoint's (%d now, %d then): the "
                         "continuation is not the same as an uninterrupted run",
-                        fingerprint["num_samples"], payload.get("dataset", {}).get("num_samples", 0))
-        if batch_in_epoch >= batches_per_epoch:
-            epoch, batch_in_epoch = epoch + 1, 0
+                        self.fingerprint["num_samples"], payload.get("dataset", {}).get("num_samples", 0))
+        if self.batch_in_epoch >= self.batches_per_epoch:
+            self.epoch, self.batch_in_epoch = self.epoch + 1, 0
 
-    if cfg.freeze_front_end:
-        # After the resumed weights are in: the cache is keyed by the front end's weights.
-        cache_dir = out / CACHE_DIR
-        train_set = build_volume_cache(model, train_set, cache_dir, "train", device,
-                                       cfg.val_batch_size, cfg.num_workers, cfg.progress)
-        if val_set is not None:
-            val_set = build_volume_cache(model, val_set, cache_dir, "val", device, cfg.val_batch_size,
-                                         cfg.num_workers, cfg.progress)
-    ckpt_dir = out / "checkpoints"
-    ckpt_dir.mkdir(parents=True, exist_ok=True)
-    save_config(cfg, out / "training.yaml")
-    save_config(model_cfg, out / "model.yaml")
-    run_info = {"command": command, "preset": model_preset, "dataset": fingerprint, "device": str(device),
-                "threads": torch.get_num_threads(), "train_samples": len(train_set),
-                "val_samples": len(val_set) if val_set is not None else 0, "batches_per_epoch": batches_per_epoch,
-                "resumed_from": str(resume) if resume else None, "resumed_at_step": step if resume else None,
-                "initial_weights": str(Path(init).resolve()) if init else None}
-    atomic_write_bytes(out / "run.json", (json.dumps(run_info, indent=2) + "\n").encode())
-    keep = step if payload is not None else None
-    train_log = _CsvLog(out / TRAIN_LOG, TRAIN_COLUMNS, keep)
-    val_log = _CsvLog(out / VAL_LOG, VAL_COLUMNS, keep)
-    grid = model_cfg.grid()
-    val_subset = subset_indices(len(val_set), cfg.val_subset) if val_set is not None else []
-    val_full = subset_indices(len(val_set), cfg.val_max_samples) if val_set is not None else []
-    best_kind = "subset" if cfg.val_every_steps else "epoch"
-    last_path, best_path = ckpt_dir / "last.pt", ckpt_dir / "best.pt"
-    last_val: ValResult | None = None
+    def _write_run_files(self, resume: Path | str | None, init: Path | str | None, resumed: bool) -> None:
+        """training.yaml, model.yaml, run.json, and the logs (a resumed run drops rows past its step)."""
+        out = self.out
+        self.ckpt_dir.mkdir(parents=True, exist_ok=True)
+        save_config(self.cfg, out / "training.yaml")
+        save_config(self.model_cfg, out / "model.yaml")
+        run_info = {"command": self.command, "preset": self.model_preset, "dataset": self.fingerprint,
+                    "device": str(self.device), "threads": torch.get_num_threads(),
+                    "train_samples": len(self.train_set),
+                    "val_samples": len(self.val_set) if self.val_set is not None else 0,
+                    "batches_per_epoch": self.batches_per_epoch, "resumed_from": str(resume) if resume else None,
+                    "resumed_at_step": self.step if resume else None,
+                    "initial_weights": str(Path(init).resolve()) if init else None}
+        atomic_write_bytes(out / "run.json", (json.dumps(run_info, indent=2) + "\n").encode())
+        keep = self.step if resumed else None
+        self.train_log = _CsvLog(out / TRAIN_LOG, TRAIN_COLUMNS, keep)
+        self.val_log = _CsvLog(out / VAL_LOG, VAL_COLUMNS, keep)
 
-    def state(where: str) -> dict[str, Any]:
-        return {"model_config": to_dict(model_cfg), "camera": camera_dict(camera), "state_dict": model.state_dict(),
-                "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(), "epoch": epoch,
-                "batch_in_epoch": batch_in_epoch, "step": step, "samples_seen": samples_seen,
-                "best_val_loss": best, "wall_s": wall_before + (time.perf_counter() - t_start),
-                "rng": rng_state(), "training_config": to_dict(cfg), "dataset": fingerprint, "command": command,
-                "preset": model_preset, "history": history, "saved_at": where}
+    # ------------------------------------------------------------------ checkpoints, validation, curves
 
-    def run_validation(kind: str, indices: list[int], stop: _StopFlag) -> None:
-        nonlocal best, last_val
-        if val_set is None or not indices:
+    def state(self, where: str) -> dict[str, Any]:
+        """The training state a checkpoint holds; `where` says what saved it."""
+        return {"model_config": to_dict(self.model_cfg), "camera": camera_dict(self.camera),
+                "state_dict": self.model.state_dict(), "optimizer": self.optimizer.state_dict(),
+                "scheduler": self.scheduler.state_dict(), "epoch": self.epoch, "batch_in_epoch": self.batch_in_epoch,
+                "step": self.step, "samples_seen": self.samples_seen, "best_val_loss": self.best,
+                "wall_s": self.wall_before + (time.perf_counter() - self.t_start), "rng": rng_state(),
+                "training_config": to_dict(self.cfg), "dataset": self.fingerprint, "command": self.command,
+                "preset": self.model_preset, "history": self.history, "saved_at": where}
+
+    def validate(self, kind: str, indices: list[int]) -> None:
+        """Validate on `indices` of the val set, log it, and keep best.pt when it is the best of `best_kind`."""
+        if self.val_set is None or not indices:
             return
-        result = validate(model, val_set, indices, cfg, device, grid, step, epoch, kind, stop)
+        result = validate(self.model, self.val_set, indices, self.cfg, self.device, self.grid, self.step, self.epoch,
+                          kind, self.stop)
         if result is None:
             return
-        last_val = result
-        val_log.write(result.row())
-        history["last_val"] = result.summary()
-        log.info("validation (%s, %d samples) at step %d: loss %.4f, IoU %s, CD %s", kind, result.samples, step,
-                 result.loss, [round(v, 3) for v in result.iou], [round(v, 3) for v in result.cd_m2])
-        if kind == best_kind and (best is None or result.loss < best):
-            best = result.loss
-            history["best_val"] = result.summary()
-            save_training_state(best_path, state(f"best {kind} validation"))
+        self.last_val = result
+        self.val_log.write(result.row())
+        self.history["last_val"] = result.summary()
+        log.info("validation (%s, %d samples) at step %d: loss %.4f, IoU %s, CD %s", kind, result.samples,
+                 self.step, result.loss, [round(v, 3) for v in result.iou], [round(v, 3) for v in result.cd_m2])
+        if kind == self.best_kind and (self.best is None or result.loss < self.best):
+            self.best = result.loss
+            self.history["best_val"] = result.summary()
+            save_training_state(self.best_path, self.state(f"best {kind} validation"))
 
-    def redraw() -> None:
+    def redraw(self) -> None:
+        """Redraw curves.png; a plot must never stop a training run."""
         try:
-            plot_training_curves(out)
-        except (OSError, ValueError) as exc:  # a plot must never stop a training run
+            plot_training_curves(self.out)
+        except (OSError, ValueError) as exc:
             log.warning("could not draw curves.png: %s", exc)
 
-    from tqdm import tqdm
+    # ------------------------------------------------------------------ the loop
 
-    t_start = time.perf_counter()
-    steps_this_call, interrupted = 0, False
-    stop = _StopFlag()
-    bar = tqdm(total=total_steps, initial=min(step, total_steps), unit="step", disable=not cfg.progress,
-               desc="train", dynamic_ncols=True)
-    options = loss_options(cfg, model_cfg.grid())
-    with stop.installed(), bar:
-        while epoch < cfg.epochs and not (cfg.max_steps and step >= cfg.max_steps) and not stop():
-            sampler = EpochBatchSampler(len(train_set), cfg.batch_size, cfg.seed, epoch, batch_in_epoch)
-            loader = make_loader(train_set, sampler, cfg.num_workers, epoch_seed(cfg.seed, epoch),
-                                 pin_memory=device.type == "cuda")
-            t_prev = time.perf_counter()
-            for batch in loader:
-                loss = train_step(model, optimizer, batch, cfg.level_weights, device, cfg.grad_clip_norm,
-                                  cfg.plane_loss_weight, **options)
-                loss_value = float(loss.total.detach())
-                lr = optimizer.param_groups[0]["lr"]
-                scheduler.step()
-                step, batch_in_epoch = step + 1, batch_in_epoch + 1
-                samples_seen += len(batch["id"])
-                steps_this_call += 1
-                now = time.perf_counter()
-                sps = len(batch["id"]) / max(now - t_prev, 1e-9)
-                t_prev = now
-                if step % cfg.log_every_steps == 0:
-                    row = {"step": step, "epoch": epoch, "batch": batch_in_epoch, "loss": f"{loss_value:.6f}",
-                           "lr": f"{lr:.6g}", "samples_per_s": f"{sps:.3f}",
-                           "wall_s": f"{wall_before + now - t_start:.1f}",
-                           "plane_loss": "" if loss.plane is None else f"{loss.plane:.6f}"}
-                    for lv, part, iou in zip(LEVELS, loss.level_loss, loss.level_iou, strict=False):
-                        row[f"loss_l{lv}"], row[f"soft_iou_l{lv}"] = f"{part:.6f}", f"{iou:.6f}"
-                    train_log.write(row)
-                    bar.set_postfix(loss=f"{loss_value:.4f}", sps=f"{sps:.2f}", epoch=epoch)
-                bar.update()
-                if cfg.val_every_steps and step % cfg.val_every_steps == 0:
-                    run_validation("subset", val_subset, stop)
-                if cfg.checkpoint_every_steps and step % cfg.checkpoint_every_steps == 0:
-                    save_training_state(last_path, state(f"step {step}"))
-                if cfg.plot_every_steps and step % cfg.plot_every_steps == 0:
-                    redraw()
-                if stop() or (cfg.max_steps and step >= cfg.max_steps):
-                    break
-            if batch_in_epoch >= batches_per_epoch:
-                epoch, batch_in_epoch = epoch + 1, 0
-                log.info("epoch %d done at step %d", epoch, step)
-                run_validation("epoch", val_full, stop)
-                if cfg.keep_epoch_checkpoints:
-                    save_training_state(ckpt_dir / f"epoch-{epoch:03d}.pt", state(f"epoch {epoch}"))
-        interrupted = stop()
-        save_training_state(last_path, state("interrupted" if interrupted else "end"))
-        redraw()
-    wall = time.perf_counter() - t_start
-    return TrainResult(out, step, epoch, steps_this_call, steps_this_call * cfg.batch_size / wall if wall > 0 else 0.0,
-                       best, last_val, interrupted, last_path, best_path if best_path.is_file() else None)
+    def _done(self) -> bool:
+        """Whether the planned steps are done (max_steps reached) or a stop was requested."""
+        return bool(self.stop() or (self.cfg.max_steps and self.step >= self.cfg.max_steps))
+
+    def _log_step(self, loss: LossOutput, loss_value: float, lr: float, sps: float, now: float, bar: Any) -> None:
+        """One train_log.csv row (every `log_every_steps`) and the progress bar's figures."""
+        if self.step % self.cfg.log_every_steps:
+            return
+        row = {"step": self.step, "epoch": self.epoch, "batch": self.batch_in_epoch, "loss": f"{loss_value:.6f}",
+               "lr": f"{lr:.6g}", "samples_per_s": f"{sps:.3f}",
+               "wall_s": f"{self.wall_before + now - self.t_start:.1f}",
+               "plane_loss": "" if loss.plane is None else f"{loss.plane:.6f}"}
+        for lv, part, iou in zip(LEVELS, loss.level_loss, loss.level_iou, strict=False):
+            row[f"loss_l{lv}"], row[f"soft_iou_l{lv}"] = f"{part:.6f}", f"{iou:.6f}"
+        self.train_log.write(row)
+        bar.set_postfix(loss=f"{loss_value:.4f}", sps=f"{sps:.2f}", epoch=self.epoch)
+
+    def _after_step(self) -> None:
+        """What falls due at this step: a subset validation, a checkpoint, the curves."""
+        cfg = self.cfg
+        if cfg.val_every_steps and self.step % cfg.val_every_steps == 0:
+            self.validate("subset", self.val_subset)
+        if cfg.checkpoint_every_steps and self.step % cfg.checkpoint_every_steps == 0:
+            save_training_state(self.last_path, self.state(f"step {self.step}"))
+        if cfg.plot_every_steps and self.step % cfg.plot_every_steps == 0:
+            self.redraw()
+
+    def _run_epoch(self, bar: Any) -> None:
+        """The rest of the current epoch, or until done; then the epoch's end (validation, epoch checkpoint)."""
+        cfg = self.cfg
+        sampler = EpochBatchSampler(len(self.train_set), cfg.batch_size, cfg.seed, self.epoch, self.batch_in_epoch)
+        loader = make_loader(self.train_set, sampler, cfg.num_workers, epoch_seed(cfg.seed, self.epoch),
+                             pin_memory=self.device.type == "cuda")
+        t_prev = time.perf_counter()
+        for batch in loader:
+            loss = train_step(self.model, self.optimizer, batch, cfg.level_weights, self.device, cfg.grad_clip_norm,
+                              cfg.plane_loss_weight, **self.loss_options)
+            loss_value = float(loss.total.detach())
+            lr = self.optimizer.param_groups[0]["lr"]
+            self.scheduler.step()
+            self.step, self.batch_in_epoch = self.step + 1, self.batch_in_epoch + 1
+            self.samples_seen += len(batch["id"])
+            self.steps_this_call += 1
+            now = time.perf_counter()
+            sps = len(batch["id"]) / max(now - t_prev, 1e-9)
+            t_prev = now
+            self._log_step(loss, loss_value, lr, sps, now, bar)
+            bar.update()
+            self._after_step()
+            if self._done():
+                break
+        if self.batch_in_epoch >= self.batches_per_epoch:
+            self.epoch, self.batch_in_epoch = self.epoch + 1, 0
+            log.info("epoch %d done at step %d", self.epoch, self.step)
+            self.validate("epoch", self.val_full)
+            if cfg.keep_epoch_checkpoints:
+                save_training_state(self.ckpt_dir / f"epoch-{self.epoch:03d}.pt", self.state(f"epoch {self.epoch}"))
+
+    def run(self) -> TrainResult:
+        """Train until the epochs or max_steps are done or a signal stops it; save last.pt either way."""
+        from tqdm import tqdm
+
+        cfg = self.cfg
+        self.t_start = time.perf_counter()
+        bar = tqdm(total=self.total_steps, initial=min(self.step, self.total_steps), unit="step",
+                   disable=not cfg.progress, desc="train", dynamic_ncols=True)
+        with self.stop.installed(), bar:
+            while self.epoch < cfg.epochs and not self._done():
+                self._run_epoch(bar)
+            interrupted = self.stop()
+            save_training_state(self.last_path, self.state("interrupted" if interrupted else "end"))
+            self.redraw()
+        wall = time.perf_counter() - self.t_start
+        samples_per_s = self.steps_this_call * cfg.batch_size / wall if wall > 0 else 0.0
+        return TrainResult(self.out, self.step, self.epoch, self.steps_this_call, samples_per_s, self.best,
+                           self.last_val, interrupted, self.last_path,
+                           self.best_path if self.best_path.is_file() else None)
