@@ -20,8 +20,8 @@ class StraightToGoalAgent:
     name = "straight_to_goal"
 
     def __init__(self, cfg: SimnavConfig, heading_gain: float = 1.5) -> None:
-        self.max_v_mps = cfg.dwa.max_vel_x
-        self.max_w_radps = cfg.dwa.max_vel_theta
+        self.max_v_mps = cfg.dwa.max_v_mps
+        self.max_w_radps = cfg.dwa.max_w_radps
         self.heading_gain = heading_gain
         self.goal_xy = (0.0, 0.0)
 

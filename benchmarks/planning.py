@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from simnav.config import CameraConfig, CostmapConfig, DwaConfig, GlobalPlannerConfig, OccupancyConfig
+from simnav.body import JACKAL
+from simnav.config import CameraConfig, CostmapConfig, DwaConfig, GlobalPlannerConfig, OccupancyConfig, RobotConfig
 from simnav.mapping import Costmap, Observation
 from simnav.planning import DwaPlanner, GlobalPlanner
 from simnav.resources import worlds_dir
@@ -66,7 +67,7 @@ def visible_occupancy(points_world: np.ndarray, world_T_cam: np.ndarray, camera:
     return OccupancyPyramid.from_finest(voxelize_points(cam[seen], spec), spec)
 
 
-def run_world(index: int, dwa_cfg: DwaConfig, level: int, barn_dir: Path = BARN,
+def run_world(index: int, dwa_cfg: DwaConfig, robot_cfg: RobotConfig, level: int, barn_dir: Path = BARN,
               max_time_s: float = 100.0) -> tuple[dict, dict]:
     """Drive one BARN world; return (outcome, per-stage ms lists)."""
     world = json.loads((barn_dir / f"world_{index:03d}.json").read_text())
@@ -84,7 +85,7 @@ def run_world(index: int, dwa_cfg: DwaConfig, level: int, barn_dir: Path = BARN,
     local = Costmap.local(ccfg, (sx, sy))
     glob = Costmap.covering(ccfg, np.array([[sx, sy], goal]), margin_m=3.0)
     gp = GlobalPlanner(GlobalPlannerConfig())
-    dwa = DwaPlanner(dwa_cfg)
+    dwa = DwaPlanner(dwa_cfg, robot_cfg)
     pose, twist = Pose2D(sx, sy, syaw), Twist()
     dt = 0.1
     ms: dict[str, list[float]] = {k: [] for k in ("project", "local update", "global update", "inflate",
@@ -117,33 +118,33 @@ def run_world(index: int, dwa_cfg: DwaConfig, level: int, barn_dir: Path = BARN,
         if math.hypot(goal[0] - pose.x_m, goal[1] - pose.y_m) <= world["goal_tolerance_m"]:
             outcome = "goal"
             break
-        pose, twist = step(pose, twist, res.cmd, dt, dwa_cfg)
-        if touches(pose, centres, radius, ccfg):
+        pose, twist = step(pose, twist, res.cmd, dt, robot_cfg)
+        if touches(pose, centres, radius):
             collided = True
     return {"world": index, "outcome": outcome, "time_s": round(t_s, 1), "collision": collided,
             "recoveries": dwa.recoveries}, ms
 
 
-def step(pose: Pose2D, twist: Twist, cmd: Twist, dt: float, cfg: DwaConfig, substeps: int = 10) -> tuple[Pose2D,
+def step(pose: Pose2D, twist: Twist, cmd: Twist, dt: float, cfg: RobotConfig, substeps: int = 10) -> tuple[Pose2D,
                                                                                                         Twist]:
     x, y, yaw, v, w = pose.x_m, pose.y_m, pose.yaw_rad, twist.v_mps, twist.w_radps
     h = dt / substeps
     for _ in range(substeps):
-        v += float(np.clip(cmd.v_mps - v, -cfg.acc_lim_x * h, cfg.acc_lim_x * h))
-        w += float(np.clip(cmd.w_radps - w, -cfg.acc_lim_theta * h, cfg.acc_lim_theta * h))
+        v += float(np.clip(cmd.v_mps - v, -cfg.max_acc_mps2 * h, cfg.max_acc_mps2 * h))
+        w += float(np.clip(cmd.w_radps - w, -cfg.max_alpha_radps2 * h, cfg.max_alpha_radps2 * h))
         yaw += w * h
         x += v * math.cos(yaw) * h
         y += v * math.sin(yaw) * h
     return Pose2D(x, y, yaw), Twist(v, w)
 
 
-def touches(pose: Pose2D, centres: np.ndarray, radius: float, cfg: CostmapConfig) -> bool:
-    """Whether the unpadded footprint rectangle overlaps any cylinder."""
+def touches(pose: Pose2D, centres: np.ndarray, radius: float) -> bool:
+    """Whether the robot's outline (no planner padding) overlaps any cylinder."""
     c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
     d = centres[:, :2] - [pose.x_m, pose.y_m]
     lx, ly = d[:, 0] * c + d[:, 1] * s, -d[:, 0] * s + d[:, 1] * c
-    qx = np.maximum(np.abs(lx) - cfg.footprint_length_m / 2, 0.0)
-    qy = np.maximum(np.abs(ly) - cfg.footprint_width_m / 2, 0.0)
+    qx = np.maximum(np.abs(lx) - JACKAL.length_m / 2, 0.0)
+    qy = np.maximum(np.abs(ly) - JACKAL.width_m / 2, 0.0)
     return bool(np.any(np.hypot(qx, qy) < radius))
 
 
@@ -155,16 +156,19 @@ def main() -> None:
     parser.add_argument("--barn-dir", type=Path, default=BARN, help="folder of world_NNN.json files")
     args = parser.parse_args()
     logging.basicConfig(level=logging.WARNING)
-    dwa_cfg = (DwaConfig(max_vel_x=2.0, max_vel_theta=4.0, acc_lim_x=20.0, acc_lim_theta=25.0, vx_samples=12)
+    limits = JACKAL.limits
+    dwa_cfg = (DwaConfig(max_v_mps=limits.max_v_mps, max_w_radps=limits.max_w_radps, v_samples=12)
                if args.fast else DwaConfig())
+    robot_cfg = (RobotConfig(max_acc_mps2=limits.max_acc_mps2, max_alpha_radps2=limits.max_alpha_radps2)
+                 if args.fast else RobotConfig())
     outcomes, all_ms = [], {}
     for index in args.worlds:
-        outcome, ms = run_world(index, dwa_cfg, args.level, args.barn_dir)
+        outcome, ms = run_world(index, dwa_cfg, robot_cfg, args.level, args.barn_dir)
         outcomes.append(outcome)
         for key, values in ms.items():
             all_ms.setdefault(key, []).extend(values)
     print(f"Machine: {platform.processor() or platform.machine()}, numpy {np.__version__}; "
-          f"DWA max_vel_x {dwa_cfg.max_vel_x} m/s, level {args.level}\n")
+          f"DWA max_v_mps {dwa_cfg.max_v_mps} m/s, level {args.level}\n")
     print("| stage | median ms | p95 ms | calls |\n|---|---:|---:|---:|")
     for key, values in all_ms.items():
         if values:

@@ -18,6 +18,7 @@ from typing import Any, TypeVar
 
 import yaml
 
+from simnav.body import JACKAL
 from simnav.errors import ConfigError
 from simnav.io import atomic_write_bytes
 from simnav.types import CameraModel
@@ -115,11 +116,16 @@ class SensorConfig:
 
 @dataclass(frozen=True)
 class RobotConfig:
-    """Jackal-like skid-steer robot: command limits and drive parameters (hardware limits 2.0 m/s, 4.0 rad/s)."""
+    """The simulated Jackal's drive: command limits and wheel parameters.
 
-    max_v_mps: float = spec(2.0, gt=0.0, le=2.0)
-    max_w_radps: float = spec(4.0, gt=0.0, le=4.0)
-    max_acc_mps2: float = spec(10.0, gt=0.0, le=20.0, doc="linear acceleration limit (m/s^2)")
+    The body itself (outline, wheels, masses) is `simnav.body.JACKAL`, not a setting. The velocity and acceleration
+    limits are those of the simulated drive, at most the hardware's (`JACKAL.limits`: 2.0 m/s, 4.0 rad/s,
+    20 m/s^2); the DWA planner's dynamic window uses these same accelerations.
+    """
+
+    max_v_mps: float = spec(2.0, gt=0.0, le=JACKAL.limits.max_v_mps)
+    max_w_radps: float = spec(4.0, gt=0.0, le=JACKAL.limits.max_w_radps)
+    max_acc_mps2: float = spec(10.0, gt=0.0, le=JACKAL.limits.max_acc_mps2, doc="linear acceleration limit (m/s^2)")
     max_alpha_radps2: float = spec(20.0, gt=0.0, le=80.0, doc="angular acceleration limit (rad/s^2)")
     wheel_friction: float = spec(1.0, gt=0.0, le=10.0, doc="lateral/longitudinal friction coefficient")
     wheel_axial_friction_ratio: float = spec(0.2, gt=0.0, le=1.0,
@@ -295,11 +301,12 @@ class TrialConfig:
 class CostmapConfig:
     """2D costmaps built from camera-frame occupancy (defaults: the Jackal's move_base, docs/references.md).
 
-    Cost values follow costmap_2d: 0 free, 1..252 inflated, 253 inscribed, 254 lethal, 255 unknown. Each cell
-    keeps a log-odds occupancy: a hit adds `hit_log_odds`, a miss (free space seen in the field of view) adds
-    `miss_log_odds`; the cell is an obstacle at or above `occupied_log_odds`. With the defaults one frame marks
-    an obstacle in unknown space, a well-established obstacle needs seven clear frames to go, and space that was
-    seen free many times needs two hits.
+    The footprint is the robot's outline (`simnav.body.JACKAL`, 0.51 x 0.43 m) grown by `footprint_padding_m` on
+    every side, the planners' own safety margin. Cost values follow costmap_2d: 0 free, 1..252 inflated,
+    253 inscribed, 254 lethal, 255 unknown. Each cell keeps a log-odds occupancy: a hit adds `hit_log_odds`, a
+    miss (free space seen in the field of view) adds `miss_log_odds`; the cell is an obstacle at or above
+    `occupied_log_odds`. With the defaults one frame marks an obstacle in unknown space, a well-established
+    obstacle needs seven clear frames to go, and space that was seen free many times needs two hits.
     """
 
     resolution_m: float = spec(0.05, gt=0.0, le=1.0, doc="local (rolling) costmap cell edge (m)")
@@ -319,10 +326,11 @@ class CostmapConfig:
     min_log_odds: float = spec(-1.0, ge=-20.0, lt=0.0, doc="clamp: how free a cell can get")
     max_log_odds: float = spec(3.0, gt=0.0, le=20.0, doc="clamp: how sure an obstacle can get")
     inflation_radius_m: float = spec(0.30, ge=0.0, le=5.0)
-    cost_scaling_factor: float = spec(10.0, gt=0.0, le=100.0, doc="exponential decay of inflated cost (1/m)")
-    footprint_length_m: float = spec(0.51, gt=0.0, le=3.0, doc="robot extent along x (m), Jackal with fenders")
-    footprint_width_m: float = spec(0.43, gt=0.0, le=3.0, doc="robot extent along y (m)")
-    footprint_padding_m: float = spec(0.03, ge=0.0, le=0.5, doc="margin added on every side (m)")
+    inflation_decay_per_m: float = spec(10.0, gt=0.0, le=100.0,
+                                        doc="exponential decay rate of inflated cost (1/m; costmap_2d's "
+                                            "cost_scaling_factor)")
+    footprint_padding_m: float = spec(0.03, ge=0.0, le=0.5, doc="margin the planners add to the robot's outline "
+                                                               "on every side (m)")
 
     def __post_init__(self) -> None:
         if self.obstacle_max_height_m <= self.obstacle_min_height_m:
@@ -349,53 +357,65 @@ class GlobalPlannerConfig:
 class DwaConfig:
     """Dynamic Window Approach local planner (base_local_planner TrajectoryPlannerROS with dwa: true).
 
-    Defaults are the Jackal's move_base parameters (docs/references.md [Jackal]); limits may go up to the Jackal's
-    hardware limits of 2.0 m/s and 4.0 rad/s. Scores are in metres (meter_scoring) plus `occdist_scale` x the
-    0..254 footprint cost.
+    Defaults are the Jackal's move_base parameters (docs/references.md [Jackal]; the ROS name of each is in its
+    description); the speed limits may go up to the Jackal's hardware limits of 2.0 m/s and 4.0 rad/s. The dynamic
+    window uses the robot's own acceleration limits, `robot.max_acc_mps2` and `robot.max_alpha_radps2`. A rollout
+    costs metres (meter_scoring): `path_weight` x path distance + `align_weight` x heading point's path distance
+    + `goal_weight` x distance to go + `obstacle_weight_m` x the 0..254 footprint cost
+    + `speed_weight_s` x (max_v_mps - v).
     """
 
-    sim_time_s: float = spec(2.0, gt=0.0, le=10.0, doc="rollout horizon (s)")
+    sim_time_s: float = spec(2.0, gt=0.0, le=10.0, doc="rollout horizon (s; sim_time)")
     sim_granularity_m: float = spec(0.05, gt=0.0, le=1.0,
                                     doc="largest step between rollout poses (m); at most the local cell size, so "
                                         "no footprint sample can step over a cell")
     angular_sim_granularity_rad: float = spec(0.1, gt=0.0, le=1.0, doc="largest turn between rollout poses (rad)")
     max_rollout_steps: int = spec(120, ge=2, le=2000, doc="cap on rollout poses per sample")
-    vx_samples: int = spec(8, ge=1, le=100)
-    vtheta_samples: int = spec(20, ge=1, le=200)
-    max_vel_x: float = spec(0.5, gt=0.0, le=2.0, doc="m/s")
-    min_vel_x: float = spec(0.1, ge=0.0, le=2.0, doc="slowest forward sample besides stopping (m/s)")
-    max_vel_theta: float = spec(1.57, gt=0.0, le=4.0, doc="rad/s")
-    min_in_place_vel_theta: float = spec(0.314, ge=0.0, le=4.0, doc="slowest in-place rotation (rad/s)")
-    acc_lim_x: float = spec(10.0, gt=0.0, le=20.0, doc="m/s^2")
-    acc_lim_theta: float = spec(20.0, gt=0.0, le=80.0, doc="rad/s^2")
-    brake_acc_mps2: float | None = spec(None, gt=0.0, le=20.0, doc="deceleration for admissibility; None = acc_lim_x")
-    escape_vel: float = spec(-0.5, ge=-2.0, lt=0.0, doc="backing-up speed of the recovery (m/s)")
-    pdist_scale: float = spec(0.75, ge=0.0, le=100.0, doc="weight of the end point's distance to the path")
-    gdist_scale: float = spec(1.0, ge=0.0, le=100.0, doc="weight of the end point's distance to go along the path")
-    occdist_scale: float = spec(0.1, ge=0.0, le=100.0, doc="weight of the max footprint cost (0..254)")
-    align_scale: float = spec(0.75, ge=0.0, le=100.0, doc="weight of the heading point's distance to the path")
-    speed_scale: float = spec(0.1, ge=0.0, le=100.0, doc="weight of (max_vel_x - v) (per m/s)")
+    v_samples: int = spec(8, ge=1, le=100, doc="forward speeds sampled over the window (vx_samples)")
+    w_samples: int = spec(20, ge=1, le=200, doc="yaw rates sampled over the window (vtheta_samples)")
+    max_v_mps: float = spec(0.5, gt=0.0, le=JACKAL.limits.max_v_mps, doc="fastest forward sample (m/s; max_vel_x)")
+    min_v_mps: float = spec(0.1, ge=0.0, le=JACKAL.limits.max_v_mps,
+                            doc="slowest forward sample besides stopping (m/s; min_vel_x)")
+    max_w_radps: float = spec(1.57, gt=0.0, le=JACKAL.limits.max_w_radps, doc="fastest yaw rate (rad/s; max_vel_theta)")
+    min_in_place_w_radps: float = spec(0.314, ge=0.0, le=JACKAL.limits.max_w_radps,
+                                       doc="slowest in-place rotation (rad/s; min_in_place_vel_theta)")
+    brake_acc_mps2: float | None = spec(None, gt=0.0, le=JACKAL.limits.max_acc_mps2,
+                                        doc="deceleration for admissibility (m/s^2); None = robot.max_acc_mps2")
+    escape_v_mps: float = spec(-0.5, ge=-JACKAL.limits.max_v_mps, lt=0.0,
+                               doc="backing-up speed of the recovery (m/s; escape_vel)")
+    path_weight: float = spec(0.75, ge=0.0, le=100.0, doc="weight of the end point's distance to the path "
+                                                          "(pdist_scale)")
+    goal_weight: float = spec(1.0, ge=0.0, le=100.0, doc="weight of the end point's distance to go along the path "
+                                                         "(gdist_scale)")
+    obstacle_weight_m: float = spec(0.1, ge=0.0, le=100.0, doc="metres of cost per unit of the max footprint cost "
+                                                               "(0..254; occdist_scale)")
+    align_weight: float = spec(0.75, ge=0.0, le=100.0, doc="weight of the heading point's distance to the path")
+    speed_weight_s: float = spec(0.1, ge=0.0, le=100.0, doc="metres of cost per m/s below max_v_mps (s)")
     heading_lookahead_m: float = spec(0.325, ge=0.0, le=5.0, doc="heading point ahead of the end pose (m)")
     rotate_to_path_rad: float = spec(1.0, gt=0.0, le=3.2, doc="turn in place first when the path direction is "
                                                              "farther off the heading than this (rad)")
+    turn_target_m: float = spec(0.5, ge=0.0, le=5.0, doc="a turn in place aims at the first path point this far "
+                                                        "away (m): about a body length, so it turns along the path, "
+                                                        "not toward the waypoint underfoot")
     xy_goal_tolerance_m: float = spec(0.25, gt=0.0, le=10.0)
     reject_any_collision: bool = spec(True, doc="reject a rollout that collides anywhere within sim_time "
                                                 "(move_base); false keeps only the braking test (Fox et al.)")
     unknown_is_obstacle: bool = spec(False, doc="treat unknown cells as lethal in the local planner")
     stuck_timeout_s: float = spec(3.0, gt=0.0, le=120.0, doc="no progress this long starts the recovery (s)")
-    progress_dist_m: float = spec(0.05, gt=0.0, le=5.0, doc="motion or turn (rad) that counts as progress")
+    progress_dist_m: float = spec(0.05, gt=0.0, le=5.0, doc="distance driven that counts as progress (m); turning "
+                                                           "alone is none")
     recovery_heading_tolerance_rad: float = spec(0.3, gt=0.0, le=3.2, doc="rotate-in-place ends this close")
     recovery_rotate_max_s: float = spec(5.0, gt=0.0, le=60.0, doc="longest rotate-in-place phase (s)")
     recovery_backup_dist_m: float = spec(0.2, ge=0.0, le=5.0, doc="how far the recovery backs up (m)")
 
     def __post_init__(self) -> None:
-        if self.min_vel_x > self.max_vel_x:
-            raise ValueError(f"min_vel_x ({self.min_vel_x}) exceeds max_vel_x ({self.max_vel_x})")
-        if self.min_in_place_vel_theta > self.max_vel_theta:
-            raise ValueError(f"min_in_place_vel_theta ({self.min_in_place_vel_theta}) exceeds max_vel_theta "
-                             f"({self.max_vel_theta})")
-        if -self.escape_vel > self.max_vel_x:
-            raise ValueError(f"|escape_vel| ({-self.escape_vel}) exceeds max_vel_x ({self.max_vel_x})")
+        if self.min_v_mps > self.max_v_mps:
+            raise ValueError(f"min_v_mps ({self.min_v_mps}) exceeds max_v_mps ({self.max_v_mps})")
+        if self.min_in_place_w_radps > self.max_w_radps:
+            raise ValueError(f"min_in_place_w_radps ({self.min_in_place_w_radps}) exceeds max_w_radps "
+                             f"({self.max_w_radps})")
+        if -self.escape_v_mps > self.max_v_mps:
+            raise ValueError(f"|escape_v_mps| ({-self.escape_v_mps}) exceeds max_v_mps ({self.max_v_mps})")
 
 
 @dataclass(frozen=True)
@@ -492,6 +512,50 @@ class SimnavConfig:
 
 
 # ---------------------------------------------------------------------------------------------------------------
+# Renamed and removed keys
+# ---------------------------------------------------------------------------------------------------------------
+
+#: Keys of SimnavConfig that were renamed or moved (dotted, from the top): old -> new. A YAML file, a `--set`
+#: override or a sweep naming the old key is refused in one line that names the new one.
+RENAMED_KEYS: typing.Mapping[str, str] = types.MappingProxyType({
+    # DWA settings in simnav's v/w vocabulary with units (the ROS name stays in each description).
+    "dwa.vx_samples": "dwa.v_samples",
+    "dwa.vtheta_samples": "dwa.w_samples",
+    "dwa.max_vel_x": "dwa.max_v_mps",
+    "dwa.min_vel_x": "dwa.min_v_mps",
+    "dwa.max_vel_theta": "dwa.max_w_radps",
+    "dwa.min_in_place_vel_theta": "dwa.min_in_place_w_radps",
+    "dwa.escape_vel": "dwa.escape_v_mps",
+    "dwa.pdist_scale": "dwa.path_weight",
+    "dwa.gdist_scale": "dwa.goal_weight",
+    "dwa.occdist_scale": "dwa.obstacle_weight_m",
+    "dwa.align_scale": "dwa.align_weight",
+    "dwa.speed_scale": "dwa.speed_weight_s",
+    # The dynamic window uses the robot's own acceleration limits: one setting for one physical fact.
+    "dwa.acc_lim_x": "robot.max_acc_mps2",
+    "dwa.acc_lim_theta": "robot.max_alpha_radps2",
+    "costmap.cost_scaling_factor": "costmap.inflation_decay_per_m",
+})
+
+_OUTLINE_HINT = ("the footprint is the robot's outline (simnav.body.JACKAL, 0.51 x 0.43 m); widen the planners' "
+                 "margin with costmap.footprint_padding_m")
+#: Keys of SimnavConfig that are no longer settings: old -> what to do instead.
+REMOVED_KEYS: typing.Mapping[str, str] = types.MappingProxyType({
+    "costmap.footprint_length_m": _OUTLINE_HINT,
+    "costmap.footprint_width_m": _OUTLINE_HINT,
+})
+
+
+def _retired_key_error(key: str) -> ConfigError | None:
+    """The one-line error for a renamed or removed SimnavConfig key, or None when `key` was never one."""
+    if key in RENAMED_KEYS:
+        return ConfigError(f"{key} was renamed {RENAMED_KEYS[key]}; use that")
+    if key in REMOVED_KEYS:
+        return ConfigError(f"{key} is no longer a setting: {REMOVED_KEYS[key]}")
+    return None
+
+
+# ---------------------------------------------------------------------------------------------------------------
 # Strict loading
 # ---------------------------------------------------------------------------------------------------------------
 
@@ -507,8 +571,11 @@ def _type_name(tp: Any) -> str:
     return getattr(tp, "__name__", str(tp))
 
 
-def _coerce(value: Any, tp: Any, key: str) -> Any:
-    """Check `value` against the annotation `tp` and convert it (ints to floats, lists to tuples)."""
+def _coerce(value: Any, tp: Any, key: str, retired: bool = False) -> Any:
+    """Check `value` against the annotation `tp` and convert it (ints to floats, lists to tuples).
+
+    `retired`: name the new key when a nested mapping holds a renamed or removed SimnavConfig key.
+    """
     origin = typing.get_origin(tp)
     if origin in (typing.Union, types.UnionType):
         args = typing.get_args(tp)
@@ -518,7 +585,7 @@ def _coerce(value: Any, tp: Any, key: str) -> Any:
             if arg is type(None):
                 continue
             try:
-                return _coerce(value, arg, key)
+                return _coerce(value, arg, key, retired)
             except ConfigError:
                 continue
         raise ConfigError(f"{key}: expected {_type_name(tp)}, got {value!r}")
@@ -534,7 +601,7 @@ def _coerce(value: Any, tp: Any, key: str) -> Any:
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise ConfigError(f"{key}: expected a mapping of {sorted(f.name for f in dataclasses.fields(tp))}")
-        return _build(tp, value, key + ".")
+        return _build(tp, value, key + ".", retired)
     if tp is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{key}: expected true or false, got {value!r}")
@@ -571,17 +638,27 @@ def _check_range(value: Any, meta: typing.Mapping[str, Any], key: str) -> None:
             raise ConfigError(f"{key}: must be {word} {b}; got {value!r}")
 
 
-def _build(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
-    """Construct dataclass `cls` from a mapping, validating every key."""
+def _build(cls: type[T], data: dict[str, Any], prefix: str = "", retired: bool | None = None) -> T:
+    """Construct dataclass `cls` from a mapping, validating every key.
+
+    `retired` (default: whether `cls` is SimnavConfig) looks unknown keys up in RENAMED_KEYS and REMOVED_KEYS.
+    """
+    if retired is None:
+        retired = cls is SimnavConfig
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(fields))
+    if retired:
+        for name in unknown:
+            error = _retired_key_error(prefix + name)
+            if error is not None:
+                raise error
     if unknown:
         raise ConfigError(f"{prefix}{unknown[0]}: unknown key; allowed keys are {', '.join(sorted(fields))}")
     kwargs = {}
     for name, value in data.items():
         key = prefix + name
-        coerced = _coerce(value, hints[name], key)
+        coerced = _coerce(value, hints[name], key, retired)
         _check_range(coerced, fields[name].metadata, key)
         kwargs[name] = coerced
     try:

@@ -3,7 +3,16 @@ from pathlib import Path
 import pytest
 import yaml
 
-from simnav.config import CameraConfig, SimnavConfig, load_config, parse_override, save_config, to_dict
+from simnav.config import (
+    REMOVED_KEYS,
+    RENAMED_KEYS,
+    CameraConfig,
+    SimnavConfig,
+    load_config,
+    parse_override,
+    save_config,
+    to_dict,
+)
 from simnav.errors import ConfigError
 from simnav.resources import configs_dir
 
@@ -151,3 +160,45 @@ def test_a_config_file_that_is_not_utf8_is_one_clear_error(tmp_path):
 def test_physically_meaningless_values_are_refused(override, fragment):
     with pytest.raises(ConfigError, match=fragment):
         load_config(overrides=[override])
+
+
+def _has_key(dotted: str) -> bool:
+    """Whether `dotted` names a field of SimnavConfig."""
+    import dataclasses
+
+    cls: object = SimnavConfig
+    for part in dotted.split("."):
+        fields = {f.name: f for f in dataclasses.fields(cls)} if dataclasses.is_dataclass(cls) else {}
+        if part not in fields:
+            return False
+        cls = fields[part].default_factory if callable(fields[part].default_factory) else None
+    return True
+
+
+@pytest.mark.parametrize("old, new", sorted(RENAMED_KEYS.items()))
+def test_a_renamed_key_names_its_new_name_in_one_line(old: str, new: str, tmp_path: Path):
+    assert _has_key(new) and not _has_key(old)
+    section, name = old.split(".")
+    preset = tmp_path / "old.yaml"
+    preset.write_text(f"{section}:\n  {name}: 1\n")
+    for files, overrides in (([preset], []), ([], [f"{old}=1"])):
+        with pytest.raises(ConfigError) as err:
+            load_config(SimnavConfig, files, overrides)
+        assert str(err.value) == f"{old} was renamed {new}; use that"
+
+
+@pytest.mark.parametrize("old", sorted(REMOVED_KEYS))
+def test_a_removed_key_says_what_to_do_instead(old: str):
+    assert not _has_key(old)
+    with pytest.raises(ConfigError) as err:
+        load_config(overrides=[f"{old}=0.6"])
+    assert str(err.value).startswith(f"{old} is no longer a setting: ") and "\n" not in str(err.value)
+    assert "costmap.footprint_padding_m" in str(err.value)
+
+
+def test_renamed_keys_are_looked_up_from_the_top_of_simnav_config_only():
+    # A mapping nested elsewhere, or another config class, gets the ordinary unknown-key error.
+    from simnav.training import TrainingConfig
+
+    with pytest.raises(ConfigError, match="max_vel_x: unknown key"):
+        load_config(TrainingConfig, overrides=["max_vel_x=1"])

@@ -34,7 +34,7 @@ class StereoDwaAgent:
         self.perceiver = perceiver if perceiver is not None else make_perceiver(cfg)
         self.policy = make_policy(cfg.early_exit)
         self.global_planner = GlobalPlanner(cfg.global_planner)
-        self.dwa = DwaPlanner(cfg.dwa)
+        self.dwa = DwaPlanner(cfg.dwa, cfg.robot)
         self.dt_s = 1.0 / cfg.trial.control_rate_hz
         self.level = self.policy.reset()
         self.local_map: Costmap | None = None

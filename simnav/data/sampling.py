@@ -16,12 +16,10 @@ from typing import Protocol
 
 import numpy as np
 
+from simnav.body import JACKAL
 from simnav.config import CameraMountConfig, DataConfig, SensorConfig
 from simnav.types import Pose2D
 
-# The Jackal's outer footprint with bumpers and fenders (m); poses keep this rectangle clear of obstacles.
-FOOTPRINT_LENGTH_M = 0.511
-FOOTPRINT_WIDTH_M = 0.430
 # Keeps the footprint inside the navigable bounds (half the diagonal, rounded up).
 _BOUNDS_MARGIN_M = 0.35
 _CANDIDATES_PER_ROUND = 32
@@ -141,7 +139,8 @@ def footprint_outline(points_per_side: int = 5) -> np.ndarray:
     Probing the outline (0.1 m apart) and the centre finds every obstacle wider than that spacing; the contact
     check after placing the robot catches the rest.
     """
-    hx, hy = FOOTPRINT_LENGTH_M / 2, FOOTPRINT_WIDTH_M / 2
+    # The robot's outline with bumpers and fenders; poses keep this rectangle clear of obstacles.
+    hx, hy = JACKAL.length_m / 2, JACKAL.width_m / 2
     t = np.linspace(-1.0, 1.0, points_per_side)
     edges = [np.column_stack([t * hx, np.full_like(t, s * hy)]) for s in (-1, 1)]
     edges += [np.column_stack([np.full_like(t, s * hx), t * hy]) for s in (-1, 1)]

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from simnav.body import JACKAL
 from simnav.config import CostmapConfig
 from simnav.mapping.footprint import Footprint
 from simnav.mapping.inflation import (
@@ -39,6 +40,12 @@ log = logging.getLogger(__name__)
 STATE_UNKNOWN = -1
 STATE_FREE = 0
 STATE_OCCUPIED = 1
+
+# Footprint samples: the outline ring at most a cell apart (and at most the default local cell), so no obstacle
+# cell slips between two outline samples; a coarser interior lattice, which only has to notice an obstacle that
+# appears inside the footprint (one first seen at close range marks a whole 0.1 m voxel at least).
+FOOTPRINT_OUTLINE_SPACING_M = 0.05
+FOOTPRINT_INTERIOR_SPACING_M = 0.15
 
 
 @dataclass(frozen=True)
@@ -83,7 +90,7 @@ class Costmap:
         """Create an all-unknown map.
 
         Args:
-            cfg: mapping parameters (height band, log-odds, inflation, footprint).
+            cfg: mapping parameters (height band, log-odds, inflation, footprint padding).
             shape: (nx, ny) cells.
             resolution_m: cell edge (m).
             origin_xy: world xy of the lower corner of cell (0, 0) (m); snapped down to a multiple of the
@@ -97,8 +104,10 @@ class Costmap:
         self.shape = (int(shape[0]), int(shape[1]))
         self.rolling = rolling
         self._origin_cells = np.floor(np.asarray(origin_xy, dtype=np.float64) / resolution_m + 1e-9).astype(np.int64)
-        self.footprint = Footprint.rectangle(cfg.footprint_length_m, cfg.footprint_width_m, cfg.footprint_padding_m,
-                                             spacing_m=min(resolution_m, 0.05), interior_spacing_m=0.15)
+        # The robot's outline with the planners' own margin: the robot is not a setting, the margin is.
+        self.footprint = Footprint.rectangle(JACKAL.length_m, JACKAL.width_m, cfg.footprint_padding_m,
+                                             spacing_m=min(resolution_m, FOOTPRINT_OUTLINE_SPACING_M),
+                                             interior_spacing_m=FOOTPRINT_INTERIOR_SPACING_M)
         self.log_odds = np.zeros(self.shape, dtype=np.float32)
         self.known = np.zeros(self.shape, dtype=bool)
         self._invalidate()
@@ -335,7 +344,7 @@ class Costmap:
         """(nx, ny) uint8 costmap_2d costs: 0 free .. 252 inflated, 253 inscribed, 254 lethal, 255 unknown."""
         if self._cost is None:
             cfg = self.cfg
-            cost = inflate(self.distance_m, self.inscribed_radius_m, cfg.inflation_radius_m, cfg.cost_scaling_factor)
+            cost = inflate(self.distance_m, self.inscribed_radius_m, cfg.inflation_radius_m, cfg.inflation_decay_per_m)
             # As costmap_2d's InflationLayer: unknown stays unknown unless inflation makes it inscribed or lethal.
             cost[~self.known & (cost < COST_INSCRIBED)] = COST_UNKNOWN
             self._cost = cost
@@ -345,7 +354,7 @@ class Costmap:
     def clearance_cost(self) -> np.ndarray:
         """(nx, ny) uint8 cost of a footprint *sample point* in each cell (not of the robot centre).
 
-        254 on obstacles, else `252 * exp(-cost_scaling_factor * d)` out to the inflation radius (d: distance to
+        254 on obstacles, else `252 * exp(-inflation_decay_per_m * d)` out to the inflation radius (d: distance to
         the nearest obstacle), 255 where unknown.
 
         `cost` is inflated for the robot centre (it already includes the inscribed radius); looking it up at
@@ -355,7 +364,7 @@ class Costmap:
         """
         if self._clearance_cost is None:
             cfg = self.cfg
-            cost = inflate(self.distance_m, 0.0, cfg.inflation_radius_m, cfg.cost_scaling_factor)
+            cost = inflate(self.distance_m, 0.0, cfg.inflation_radius_m, cfg.inflation_decay_per_m)
             cost[~self.known & (cost < COST_INSCRIBED)] = COST_UNKNOWN
             self._clearance_cost = cost
         return self._clearance_cost

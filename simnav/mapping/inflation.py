@@ -3,7 +3,7 @@
 A cell's cost is a uint8: 0 free, 1..252 inflated (the robot centre here puts its footprint near an obstacle),
 253 inscribed (the centre here certainly puts the footprint on an obstacle), 254 lethal (an obstacle), 255 unknown.
 Inflated cost decays exponentially with the distance d beyond the inscribed radius r_i:
-`252 * exp(-cost_scaling_factor * (d - r_i))` out to the inflation radius, as costmap_2d's InflationLayer does.
+`252 * exp(-decay_per_m * (d - r_i))` out to the inflation radius, as costmap_2d's InflationLayer does.
 """
 
 from __future__ import annotations
@@ -34,20 +34,20 @@ def distance_to_obstacles(lethal: np.ndarray, resolution_m: float) -> np.ndarray
 
 
 def inflate(distance_m: np.ndarray, inscribed_radius_m: float, inflation_radius_m: float,
-            cost_scaling_factor: float) -> np.ndarray:
+            decay_per_m: float) -> np.ndarray:
     """Cost of every cell from its distance to the nearest obstacle.
 
     Args:
         distance_m: (nx, ny) distance to the nearest lethal cell (m), as from `distance_to_obstacles`.
         inscribed_radius_m: radius of the largest circle inside the footprint (m).
         inflation_radius_m: cost falls to 0 beyond this distance (m).
-        cost_scaling_factor: exponential decay rate of the inflated cost (1/m).
+        decay_per_m: exponential decay rate of the inflated cost (1/m; costmap_2d's cost_scaling_factor).
 
     Returns:
         (nx, ny) uint8 costs (unknown is not set here).
     """
     d = distance_m
-    decay = MAX_INFLATED_COST * np.exp(-cost_scaling_factor * np.maximum(d - inscribed_radius_m, 0.0))
+    decay = MAX_INFLATED_COST * np.exp(-decay_per_m * np.maximum(d - inscribed_radius_m, 0.0))
     cost = np.where(d <= inflation_radius_m, decay, 0.0).astype(np.uint8)
     cost[d <= inscribed_radius_m] = COST_INSCRIBED
     cost[d == 0] = COST_LETHAL

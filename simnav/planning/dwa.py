@@ -11,12 +11,13 @@ One control tick, as base_local_planner's TrajectoryPlannerROS with `dwa: true` 
    (any footprint sample on a lethal cell, or the centre on an inscribed cell) or when the robot could not brake
    to a stop at `brake_acc` before its first colliding pose (Fox et al.: v <= sqrt(2 * dist * a_brake));
 5. the cost of each admissible rollout (metres, like meter_scoring):
-   `pdist * path distance of the end point + align * path distance of a point heading_lookahead ahead of it
-   + gdist * distance to go along the path from the end point + occdist * max footprint cost
-   + speed * (max_vel_x - v)`; the cheapest wins (ties go to the first sample, so planning is deterministic).
-A recovery runs when no rollout is admissible or the robot has made no progress for `stuck_timeout_s`: rotate in
-place toward the path, and if that does not free it, back up a little at `escape_vel`, like move_base's recovery
-behaviours. Every command respects the velocity limits and, from a state inside them, the acceleration limits.
+   `path_weight * path distance of the end point + align_weight * path distance of a point heading_lookahead
+   ahead of it + goal_weight * distance to go along the path from the end point + obstacle_weight_m * max
+   footprint cost + speed_weight_s * (max_v_mps - v)`; the cheapest wins (ties go to the first sample, so
+   planning is deterministic).
+A recovery (simnav.planning.recovery) runs when no rollout is admissible or the robot has made no progress for
+`stuck_timeout_s`. Every command respects the planner's velocity limits and, from a state inside them, the robot's
+acceleration limits (`robot.max_acc_mps2`, `robot.max_alpha_radps2`).
 """
 
 from __future__ import annotations
@@ -27,76 +28,73 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from simnav.config import DwaConfig
+from simnav.config import DwaConfig, RobotConfig
 from simnav.mapping.costmap import Costmap
 from simnav.mapping.inflation import COST_FREE, COST_LETHAL
+from simnav.planning.motion import DriveLimits, target_heading, turn_in_place, window_1d, wrap_angle
+from simnav.planning.recovery import Recovery
 from simnav.types import Pose2D, Twist
 
 log = logging.getLogger(__name__)
 
-
-def _wrap(angle: np.ndarray | float) -> np.ndarray | float:
-    """Angle(s) wrapped to [-pi, pi)."""
-    return (np.asarray(angle) + math.pi) % (2 * math.pi) - math.pi
-
-
-def _window_1d(current: float, step: float, lo_limit: float, hi_limit: float) -> tuple[float, float]:
-    """[current - step, current + step] intersected with [lo_limit, hi_limit].
-
-    When the two do not overlap (the measured velocity is outside the limits and cannot get back in one period),
-    the window collapses onto the reachable value nearest the limits when that is below them, and onto the limit
-    when above: the velocity limits win over the acceleration limit.
-    """
-    lo, hi = max(current - step, lo_limit), min(current + step, hi_limit)
-    if lo <= hi:
-        return lo, hi
-    nearest = current + step if current + step < lo_limit else hi_limit
-    return nearest, nearest
+# A measured speed below these counts as standing still: the odometry of a stopped skid-steer base jitters by a
+# few mm/s and a few hundredths of a rad/s, and a robot this slow gains nothing by waiting for the window to open.
+STANDSTILL_V_MPS = 0.05
+STANDSTILL_W_RADPS = 0.1
+# The global path is resampled to waypoints two local cells apart: path distances are then good to about a cell,
+# and the (samples x waypoints) distance arrays of the scoring stay small.
+PATH_SPACING_CELLS = 2
+# Within this many heading lookaheads of the goal the heading point would overshoot it: alignment is dropped.
+NEAR_GOAL_LOOKAHEADS = 2.0
+# A turn in place that started beyond `rotate_to_path_rad` goes on until the heading error is this fraction of
+# it, so the planner does not flicker between turning and driving at the threshold.
+TURN_RELEASE_FRACTION = 0.5
 
 
-def dynamic_window(twist: Twist, dt_s: float, cfg: DwaConfig) -> tuple[float, float, float, float]:
+def dynamic_window(twist: Twist, dt_s: float, limits: DriveLimits) -> tuple[float, float, float, float]:
     """Forward velocities reachable within one control period.
 
     Args:
         twist: the measured velocity (robot frame).
         dt_s: control period (s).
-        cfg: limits.
+        limits: the planner's speed limits and the robot's accelerations.
 
     Returns:
-        (v_lo, v_hi, w_lo, w_hi) in m/s and rad/s, with 0 <= v_lo <= v_hi <= max_vel_x unless the robot is
+        (v_lo, v_hi, w_lo, w_hi) in m/s and rad/s, with 0 <= v_lo <= v_hi <= max_v_mps unless the robot is
         still reversing faster than it can stop in one period.
     """
-    v_lo, v_hi = _window_1d(twist.v_mps, cfg.acc_lim_x * dt_s, 0.0, cfg.max_vel_x)
-    w_lo, w_hi = _window_1d(twist.w_radps, cfg.acc_lim_theta * dt_s, -cfg.max_vel_theta, cfg.max_vel_theta)
+    v_lo, v_hi = window_1d(twist.v_mps, limits.acc_mps2 * dt_s, 0.0, limits.max_v_mps)
+    w_lo, w_hi = window_1d(twist.w_radps, limits.alpha_radps2 * dt_s, -limits.max_w_radps, limits.max_w_radps)
     return v_lo, v_hi, w_lo, w_hi
 
 
 def sample_velocities(window: tuple[float, float, float, float], cfg: DwaConfig) -> np.ndarray:
     """A (v, w) grid over the dynamic window.
 
-    `vx_samples` speeds from max(v_lo, min_vel_x) to v_hi (or over the whole window when min_vel_x is out of
-    reach) plus v = 0 when reachable; `vtheta_samples` yaw rates over [w_lo, w_hi] plus w = 0 when reachable.
-    In-place rotations slower than `min_in_place_vel_theta` are dropped (they barely turn a skid-steer base).
+    `v_samples` speeds from max(v_lo, min_v_mps) to v_hi (or over the whole window when min_v_mps is out of
+    reach) plus v = 0 when reachable; `w_samples` yaw rates over [w_lo, w_hi] plus w = 0 when reachable.
+    In-place rotations slower than `min_in_place_w_radps` are dropped (they barely turn a skid-steer base).
 
     Returns:
         (N, 2) float64 samples (v_mps, w_radps), v ascending then w ascending.
     """
     v_lo, v_hi, w_lo, w_hi = window
-    start = max(v_lo, cfg.min_vel_x)
-    vs = np.linspace(start, v_hi, cfg.vx_samples) if start <= v_hi else np.linspace(v_lo, v_hi, cfg.vx_samples)
+    start = max(v_lo, cfg.min_v_mps)
+    vs = np.linspace(start, v_hi, cfg.v_samples) if start <= v_hi else np.linspace(v_lo, v_hi, cfg.v_samples)
     if v_lo <= 0.0 <= v_hi:
         vs = np.append(vs, 0.0)
-    ws = np.linspace(w_lo, w_hi, cfg.vtheta_samples)
+    ws = np.linspace(w_lo, w_hi, cfg.w_samples)
     if w_lo <= 0.0 <= w_hi:
         ws = np.append(ws, 0.0)
     vs, ws = np.unique(vs), np.unique(ws)
     v, w = np.meshgrid(vs, ws, indexing="ij")
     samples = np.stack([v.ravel(), w.ravel()], axis=1)
     in_place = samples[:, 0] == 0.0
-    too_slow = in_place & (samples[:, 1] != 0.0) & (np.abs(samples[:, 1]) < cfg.min_in_place_vel_theta)
+    too_slow = in_place & (samples[:, 1] != 0.0) & (np.abs(samples[:, 1]) < cfg.min_in_place_w_radps)
     return samples[~too_slow]
 
 
+# Rollouts stop after half a turn: beyond it an arc only comes back towards where it started.
 MAX_ROLLOUT_TURN_RAD = math.pi
 
 
@@ -117,11 +115,11 @@ def rollout_horizons(samples: np.ndarray, sim_time_s: float, brake_acc_mps2: flo
     return np.minimum(sim_time_s, horizon)
 
 
-def rollout_steps(samples: np.ndarray, cfg: DwaConfig) -> int:
+def rollout_steps(samples: np.ndarray, cfg: DwaConfig, limits: DriveLimits) -> int:
     """Steps per rollout so that no step moves more than `sim_granularity_m` or turns more than the angular one."""
     if len(samples) == 0:
         return 2
-    horizon = rollout_horizons(samples, cfg.sim_time_s, cfg.brake_acc_mps2 or cfg.acc_lim_x, cfg.acc_lim_theta)
+    horizon = rollout_horizons(samples, cfg.sim_time_s, cfg.brake_acc_mps2 or limits.acc_mps2, limits.alpha_radps2)
     dist = float((np.abs(samples[:, 0]) * horizon).max())
     turn = float((np.abs(samples[:, 1]) * horizon).max())
     n = math.ceil(max(dist / cfg.sim_granularity_m, turn / cfg.angular_sim_granularity_rad))
@@ -234,26 +232,32 @@ class _Scored:
 class DwaPlanner:
     """The DWA local planner with its recovery behaviour; `plan` is called once per control tick."""
 
-    def __init__(self, cfg: DwaConfig) -> None:
-        """Create a planner in normal (not recovering) mode."""
+    def __init__(self, cfg: DwaConfig, robot: RobotConfig) -> None:
+        """A planner in normal (not recovering) mode.
+
+        Args:
+            cfg: the planner's settings.
+            robot: the robot it drives; its acceleration limits size the dynamic window.
+        """
         self.cfg = cfg
+        self.limits = DriveLimits.of(cfg, robot)
+        self.recovery = Recovery(cfg, self.limits, self._unknown_cost)
         self.reset()
 
     def reset(self) -> None:
         """Forget progress tracking and any recovery in progress (e.g. for a new goal)."""
-        self._progress_xy: np.ndarray | None = None
-        self._since_progress_s = 0.0
-        self._recovery = ""
-        self._recovery_stage = 0
+        self.recovery.reset()
         self._turning = False
-        self._phase_s = 0.0
-        self._backup_from: np.ndarray | None = None
-        self.recoveries = 0
+
+    @property
+    def recoveries(self) -> int:
+        """Recoveries started since the last reset."""
+        return self.recovery.recoveries
 
     @property
     def brake_acc_mps2(self) -> float:
         """Deceleration assumed by the braking admissibility test (m/s^2)."""
-        return self.cfg.acc_lim_x if self.cfg.brake_acc_mps2 is None else self.cfg.brake_acc_mps2
+        return self.limits.acc_mps2 if self.cfg.brake_acc_mps2 is None else self.cfg.brake_acc_mps2
 
     @property
     def _unknown_cost(self) -> int:
@@ -279,62 +283,65 @@ class DwaPlanner:
         """
         if dt_s <= 0:
             raise ValueError(f"dt_s must be positive, got {dt_s}")
-        cfg = self.cfg
+        cfg, limits = self.cfg, self.limits
         xy = np.array([pose.x_m, pose.y_m])
         p0 = np.array([pose.x_m, pose.y_m, pose.yaw_rad])
         goal = np.asarray(goal_xy, dtype=np.float64)[:2]
         if np.hypot(*(goal - xy)) <= cfg.xy_goal_tolerance_m:
             self.reset()
-            return DwaResult(self._toward(twist, 0.0, 0.0, dt_s), p0[None, :], 0.0, 0, 0, goal_reached=True,
+            return DwaResult(limits.toward(twist, 0.0, 0.0, dt_s), p0[None, :], 0.0, 0, 0, goal_reached=True,
                              mode="goal")
 
         if path is None or len(path) < 2:
             path = np.stack([xy, goal])
-        waypoints, to_go = local_path(densify(np.asarray(path, dtype=np.float64), costmap.resolution_m * 2),
-                                      xy, costmap)
-        self._track_progress(xy, dt_s)
+        waypoints, to_go = local_path(densify(np.asarray(path, dtype=np.float64),
+                                              costmap.resolution_m * PATH_SPACING_CELLS), xy, costmap)
+        recovery = self.recovery
+        recovery.track_progress(xy, dt_s)
 
-        if not self._recovery:
-            # Turn in place first when the path lies far off the heading (with hysteresis: until half-way there),
-            # as a skid-steer base does best; DWA takes over when aligned or when the turn is blocked.
-            heading_error = float(_wrap(self._target_heading(p0, waypoints, goal) - p0[2]))
+        if not recovery.active:
+            # Turn in place first when the path lies far off the heading (with hysteresis), as a skid-steer base
+            # does best; DWA takes over when aligned or when the turn is blocked.
+            heading = target_heading(p0, waypoints, goal, cfg.turn_target_m)
+            heading_error = float(wrap_angle(heading - p0[2]))
             if abs(heading_error) > cfg.rotate_to_path_rad:
                 self._turning = True
-            elif abs(heading_error) <= cfg.rotate_to_path_rad / 2:
+            elif abs(heading_error) <= cfg.rotate_to_path_rad * TURN_RELEASE_FRACTION:
                 self._turning = False
             if self._turning:
-                cmd, traj = self._turn_in_place(p0, twist, heading_error, costmap, dt_s)
+                cmd, traj = turn_in_place(p0, twist, heading_error, costmap, limits, self._unknown_cost, dt_s)
                 if cmd is not None:
                     return DwaResult(cmd, traj, 0.0, 0, 0, mode="turn")
                 self._turning = False
             scored = self._score(p0, twist, waypoints, to_go, costmap, dt_s,
-                                 near_goal=to_go[0] < 2 * cfg.heading_lookahead_m)
+                                 near_goal=to_go[0] < NEAR_GOAL_LOOKAHEADS * cfg.heading_lookahead_m)
             best = scored.best
             v, w = (float(c) for c in scored.samples[best])
             # Standing still is the best the window offers: nothing better will come by waiting.
-            parked = v == 0.0 and w == 0.0 and abs(twist.v_mps) < 0.05 and abs(twist.w_radps) < 0.1
-            stuck = self._since_progress_s >= cfg.stuck_timeout_s
+            parked = (v == 0.0 and w == 0.0 and abs(twist.v_mps) < STANDSTILL_V_MPS
+                      and abs(twist.w_radps) < STANDSTILL_W_RADPS)
+            stuck = recovery.stuck
             if scored.n_admissible and not stuck and not parked:
-                return DwaResult(self._toward(twist, v, w, dt_s), scored.trajectories[best],
+                return DwaResult(limits.toward(twist, v, w, dt_s), scored.trajectories[best],
                                  float(scored.costs[best]), len(scored.samples), scored.n_admissible,
                                  samples=scored.samples, sample_costs=scored.costs)
             why = "no admissible trajectory" if not scored.n_admissible else "stuck" if stuck else "blocked"
             log.info("dwa: %s; starting recovery", why)
-            self._start_recovery(xy)
+            recovery.start(xy)
             n_samples, n_admissible = len(scored.samples), scored.n_admissible
         else:
             n_samples, n_admissible = 0, 0
-        cmd, traj, phase = self._recover(p0, twist, waypoints, goal, costmap, dt_s)
+        cmd, traj, phase = recovery.step(p0, twist, waypoints, goal, costmap, dt_s)
         return DwaResult(cmd, traj, math.inf, n_samples, n_admissible, recovery=phase, mode="recovery")
 
     # ------------------------------------------------------------------ scoring
 
     def _score(self, p0: np.ndarray, twist: Twist, waypoints: np.ndarray, to_go: np.ndarray, costmap: Costmap,
                dt_s: float, near_goal: bool) -> _Scored:
-        cfg = self.cfg
-        samples = sample_velocities(dynamic_window(twist, dt_s, cfg), cfg)
-        steps = rollout_steps(samples, cfg)
-        horizon = rollout_horizons(samples, cfg.sim_time_s, self.brake_acc_mps2, cfg.acc_lim_theta)
+        cfg, limits = self.cfg, self.limits
+        samples = sample_velocities(dynamic_window(twist, dt_s, limits), cfg)
+        steps = rollout_steps(samples, cfg, limits)
+        horizon = rollout_horizons(samples, cfg.sim_time_s, self.brake_acc_mps2, limits.alpha_radps2)
         traj = rollout(p0, samples, horizon, steps)
         fp_cost, collides = costmap.footprint_check(traj, self._unknown_cost)
         admissible = self._admissible(samples, horizon, traj, collides, costmap)
@@ -348,13 +355,12 @@ class DwaPlanner:
         # Distance to go: to some waypoint, then along the path; the min over waypoints follows the path's shape.
         goal_dist = (d_end + to_go[None, :]).min(axis=1)
         # Near the goal the heading point overshoots it and would hold the robot back; drop the alignment there.
-        align = 0.0 if near_goal else cfg.align_scale
+        align = 0.0 if near_goal else cfg.align_weight
         occ = fp_cost.max(axis=1).astype(np.float64)
-        cost = (cfg.pdist_scale * path_dist + align * d_front.min(axis=1) + cfg.gdist_scale * goal_dist
-                + cfg.occdist_scale * occ + cfg.speed_scale * (cfg.max_vel_x - samples[:, 0]))
+        cost = (cfg.path_weight * path_dist + align * d_front.min(axis=1) + cfg.goal_weight * goal_dist
+                + cfg.obstacle_weight_m * occ + cfg.speed_weight_s * (cfg.max_v_mps - samples[:, 0]))
         cost = np.where(admissible, cost, np.inf)
         return _Scored(samples, traj, cost, int(admissible.sum()), self._select(samples, cost))
-
     @staticmethod
     def _select(samples: np.ndarray, cost: np.ndarray) -> int:
         """Index of the sample to drive: the cheapest admissible one of the first tier that has one.
@@ -394,7 +400,7 @@ class DwaPlanner:
         free_t = first * horizon / n_steps
         # Must stop before the first colliding pose, at the braking limits (Fox et al.'s admissible velocities).
         can_brake = ((samples[:, 0] ** 2 <= 2.0 * self.brake_acc_mps2 * np.abs(samples[:, 0]) * free_t + 1e-12)
-                     & (samples[:, 1] ** 2 <= 2.0 * cfg.acc_lim_theta * np.abs(samples[:, 1]) * free_t + 1e-12))
+                     & (samples[:, 1] ** 2 <= 2.0 * self.limits.alpha_radps2 * np.abs(samples[:, 1]) * free_t + 1e-12))
         can_brake |= ~any_hit
         if cfg.reject_any_collision:
             return ~any_hit & can_brake
@@ -404,110 +410,3 @@ class DwaPlanner:
         pts = costmap.footprint.place(traj)
         costs = costmap.cost_at(pts, unknown_cost=self._unknown_cost)
         return (costs == COST_LETHAL).sum(axis=-1)
-
-    # ------------------------------------------------------------------ commands
-
-    def _toward(self, twist: Twist, v: float, w: float, dt_s: float) -> Twist:
-        """Command (v, w) limited to the acceleration and velocity limits from the measured twist."""
-        cfg = self.cfg
-        v_lo, v_hi = _window_1d(twist.v_mps, cfg.acc_lim_x * dt_s, cfg.escape_vel, cfg.max_vel_x)
-        w_lo, w_hi = _window_1d(twist.w_radps, cfg.acc_lim_theta * dt_s, -cfg.max_vel_theta, cfg.max_vel_theta)
-        return Twist(float(min(max(v, v_lo), v_hi)), float(min(max(w, w_lo), w_hi)))
-
-    # ------------------------------------------------------------------ progress and recovery
-
-    def _track_progress(self, xy: np.ndarray, dt_s: float) -> None:
-        """Restart the stuck timer whenever the robot has moved `progress_dist_m` (turning alone is no progress)."""
-        if self._progress_xy is None or np.hypot(*(xy - self._progress_xy)) >= self.cfg.progress_dist_m:
-            self._progress_xy = xy.copy()
-            self._since_progress_s = 0.0
-            if not self._recovery:
-                # Moving under the planner's own steam: the next recovery starts again with a rotation.
-                self._recovery_stage = 0
-        else:
-            self._since_progress_s += dt_s
-
-    def _start_recovery(self, xy: np.ndarray) -> None:
-        self._recovery_stage += 1
-        self._recovery = "rotate" if self._recovery_stage % 2 == 1 else "backup"
-        self._phase_s = 0.0
-        self._backup_from = xy.copy()
-        self._since_progress_s = 0.0
-        self.recoveries += 1
-
-    def _end_recovery(self) -> None:
-        self._recovery = ""
-        self._since_progress_s = 0.0
-
-    def _recover(self, p0: np.ndarray, twist: Twist, waypoints: np.ndarray, goal: np.ndarray, costmap: Costmap,
-                 dt_s: float) -> tuple[Twist, np.ndarray, str]:
-        """One tick of the active recovery phase; may move on to the next phase or end the recovery.
-
-        Returns:
-            (command, (K, 3) world poses of the intended motion, the phase that produced the command or "" when
-            the recovery just ended and the robot brakes).
-        """
-        self._phase_s += dt_s
-        if self._recovery == "rotate":
-            cmd, traj = self._rotate_step(p0, twist, waypoints, goal, costmap, dt_s)
-            if cmd is not None:
-                return cmd, traj, "rotate"
-            self._recovery, self._phase_s, self._backup_from = "backup", 0.0, p0[:2].copy()
-            self._recovery_stage += 1
-        cmd, traj = self._backup_step(p0, twist, costmap, dt_s)
-        if cmd is not None:
-            return cmd, traj, "backup"
-        self._end_recovery()
-        return self._toward(twist, 0.0, 0.0, dt_s), p0[None, :], ""
-
-    def _target_heading(self, p0: np.ndarray, waypoints: np.ndarray, goal: np.ndarray) -> float:
-        """Bearing from the robot to the path point about a footprint length ahead (the goal when none)."""
-        d = np.hypot(*(waypoints - p0[:2]).T)
-        ahead = np.flatnonzero(d >= 0.5)
-        target = waypoints[ahead[0]] if len(ahead) else goal
-        return float(math.atan2(target[1] - p0[1], target[0] - p0[0]))
-
-    def _rotate_step(self, p0: np.ndarray, twist: Twist, waypoints: np.ndarray, goal: np.ndarray, costmap: Costmap,
-                     dt_s: float) -> tuple[Twist | None, np.ndarray]:
-        """Rotate in place toward the path; None when aligned, timed out or blocked both ways (phase over)."""
-        cfg = self.cfg
-        err = float(_wrap(self._target_heading(p0, waypoints, goal) - p0[2]))
-        if abs(err) <= cfg.recovery_heading_tolerance_rad or self._phase_s > cfg.recovery_rotate_max_s:
-            return None, p0[None, :]
-        return self._turn_in_place(p0, twist, err, costmap, dt_s)
-
-    def _turn_in_place(self, p0: np.ndarray, twist: Twist, err: float, costmap: Costmap,
-                       dt_s: float) -> tuple[Twist | None, np.ndarray]:
-        """Turn by `err` (rad) the short way round, or the long way if that is blocked; None if both are."""
-        cfg = self.cfg
-        for sweep in (err, err - math.copysign(2 * math.pi, err)):
-            # Rotations the whole remaining sweep would hit are no use; test the sweep at 0.05 rad steps.
-            n = max(2, math.ceil(abs(sweep) / 0.05))
-            poses = np.repeat(p0[None, :], n + 1, axis=0)
-            poses[:, 2] = p0[2] + np.linspace(0.0, sweep, n + 1)
-            collides = costmap.footprint_check(poses, self._unknown_cost)[1]
-            if collides[0] or not collides[1:].any():
-                # Slow down so the rotation can stop at the target heading at the angular deceleration limit.
-                speed = min(cfg.max_vel_theta, math.sqrt(2.0 * cfg.acc_lim_theta * abs(sweep)))
-                speed = max(speed, cfg.min_in_place_vel_theta)
-                return self._toward(twist, 0.0, math.copysign(speed, sweep), dt_s), poses
-        return None, p0[None, :]
-
-    def _backup_step(self, p0: np.ndarray, twist: Twist, costmap: Costmap,
-                     dt_s: float) -> tuple[Twist | None, np.ndarray]:
-        """Back up straight at `escape_vel`; None when done or blocked (the recovery ends)."""
-        cfg = self.cfg
-        start = self._backup_from if self._backup_from is not None else p0[:2]
-        remaining = cfg.recovery_backup_dist_m - float(np.hypot(*(p0[:2] - start)))
-        if remaining <= 0.0:
-            return None, p0[None, :]
-        # The stretch still to go plus the braking distance at escape speed must be clear.
-        reach = remaining + cfg.escape_vel ** 2 / (2.0 * self.brake_acc_mps2)
-        n = max(2, math.ceil(reach / 0.025))
-        s = -np.linspace(0.0, reach, n + 1)
-        poses = np.stack([p0[0] + s * math.cos(p0[2]), p0[1] + s * math.sin(p0[2]), np.full(n + 1, p0[2])], axis=1)
-        collides = costmap.footprint_check(poses, self._unknown_cost)[1]
-        if collides[1:].any() and not collides[0]:
-            log.info("dwa: backing up is blocked too")
-            return None, p0[None, :]
-        return self._toward(twist, cfg.escape_vel, 0.0, dt_s), poses

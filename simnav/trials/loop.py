@@ -16,6 +16,7 @@ from collections.abc import Callable
 import numpy as np
 
 from simnav.agents.base import Agent, AgentStep
+from simnav.body import JACKAL
 from simnav.config import SimnavConfig
 from simnav.mapping.footprint import Footprint
 from simnav.sim.scene import Scene
@@ -34,6 +35,16 @@ def transform_xy(points_robot: np.ndarray, pose: Pose2D) -> np.ndarray:
     return points_robot @ rotation.T + np.array([pose.x_m, pose.y_m])
 
 
+def safety_outline() -> np.ndarray:
+    """(P, 2) points on the robot's true outline (robot frame, m), at most 5 cm apart: the safety metric's body.
+
+    Clearance is measured from the bumpers and fenders themselves (`simnav.body.JACKAL`), never from a planner's
+    padded footprint, so tuning the planner cannot move what counts as safe.
+    """
+    footprint = Footprint.rectangle(JACKAL.length_m, JACKAL.width_m)
+    return footprint.points[:footprint.n_outline]
+
+
 class TrialLoop:
     """One running trial: its clock, command schedule, outcome rules and per-tick records.
 
@@ -50,9 +61,7 @@ class TrialLoop:
         self.timeout = cfg.trial.timeout_s or spec.timeout_s
         self.dt = 1.0 / cfg.physics.rate_hz
         self.steps_per_tick = cfg.trial.physics_steps_per_tick(cfg.physics.rate_hz)
-        # Clearance is measured from the outline of the robot's footprint (fenders included, no padding).
-        footprint = Footprint.rectangle(cfg.costmap.footprint_length_m, cfg.costmap.footprint_width_m)
-        self.outline = footprint.points[:footprint.n_outline]
+        self.outline = safety_outline()
         self.schedule = CommandSchedule()
         self.records: list[StepRecord] = []
         self.events: list[CollisionEvent] = []

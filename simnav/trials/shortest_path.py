@@ -9,10 +9,11 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from simnav.body import JACKAL
 from simnav.types import Pose2D
 
 # Half the robot's width (m): a path whose cells keep this far from obstacles is one the robot fits along.
-ROBOT_HALF_WIDTH_M = 0.215
+ROBOT_HALF_WIDTH_M = JACKAL.width_m / 2
 
 
 def _grid_graph(free: np.ndarray, resolution_m: float) -> coo_matrix:

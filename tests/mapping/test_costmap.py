@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from cmap_helpers import CAMERA, SPEC, box_points, empty_pyramid, pyramid_of, world_T_cam
 
+from simnav.body import JACKAL
 from simnav.config import CostmapConfig
 from simnav.mapping import (
     COST_FREE,
@@ -71,7 +72,7 @@ def test_seen_obstacle_is_lethal_and_inflated_with_costmap2d_values():
     assert cmap.cost_at(np.array([[2.05, 0.0]]))[0] == COST_LETHAL
     # Just in front of it: within the inscribed radius, then decaying inflation, then free seen space.
     r_ins = cmap.inscribed_radius_m
-    assert r_ins == pytest.approx((CFG.footprint_width_m + 2 * CFG.footprint_padding_m) / 2)
+    assert r_ins == pytest.approx((JACKAL.width_m + 2 * CFG.footprint_padding_m) / 2)
     assert cmap.cost_at(np.array([[2.0 - r_ins + 0.06, 0.0]]))[0] == COST_INSCRIBED
     mid = cmap.cost_at(np.array([[2.0 - 0.27, 0.0]]))[0]
     assert 0 < mid < COST_INSCRIBED
@@ -223,8 +224,8 @@ def test_footprint_check_is_vectorised_and_uses_the_rectangle():
     cmap = Costmap.local(CFG)
     wall_y = np.arange(-1.0, 1.0, 0.02)
     cmap.mark_obstacles_world(np.stack([np.full_like(wall_y, 1.0), wall_y], axis=1))
-    half_len = CFG.footprint_length_m / 2 + CFG.footprint_padding_m
-    half_wid = CFG.footprint_width_m / 2 + CFG.footprint_padding_m
+    half_len = JACKAL.length_m / 2 + CFG.footprint_padding_m
+    half_wid = JACKAL.width_m / 2 + CFG.footprint_padding_m
     # (N, T) poses: facing the obstacle, the front edge reaches it at x = 1 - half_len.
     xs = np.linspace(0.0, 1.0, 21)
     poses = np.stack([np.stack([xs, np.zeros_like(xs), np.zeros_like(xs)], axis=-1),

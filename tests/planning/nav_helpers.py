@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from simnav.config import CostmapConfig, DwaConfig
+from simnav.config import CostmapConfig, DwaConfig, RobotConfig
 from simnav.mapping import Costmap
 from simnav.planning import DwaPlanner, DwaResult
 from simnav.types import Pose2D, Twist
@@ -36,10 +36,12 @@ class Run:
 
 
 def drive(costmap: Costmap, start: Pose2D, goal: tuple[float, float], cfg: DwaConfig | None = None,
-          path: np.ndarray | None = None, dt_s: float = 0.1, max_time_s: float = 30.0) -> Run:
+          path: np.ndarray | None = None, dt_s: float = 0.1, max_time_s: float = 30.0,
+          robot: RobotConfig | None = None) -> Run:
     """Run DWA in closed loop on a static costmap until the goal is reached or time runs out."""
     cfg = cfg or DwaConfig()
-    planner = DwaPlanner(cfg)
+    robot = robot or RobotConfig()
+    planner = DwaPlanner(cfg, robot)
     pose, twist = start, Twist()
     poses, results = [pose], []
     for _ in range(int(round(max_time_s / dt_s))):
@@ -48,7 +50,7 @@ def drive(costmap: Costmap, start: Pose2D, goal: tuple[float, float], cfg: DwaCo
         results.append(res)
         if res.goal_reached and abs(twist.v_mps) < 1e-6:
             return Run(poses, results, True)
-        pose, twist = step_unicycle(pose, twist, res.cmd, dt_s, cfg.acc_lim_x, cfg.acc_lim_theta)
+        pose, twist = step_unicycle(pose, twist, res.cmd, dt_s, robot.max_acc_mps2, robot.max_alpha_radps2)
         poses.append(pose)
     return Run(poses, results, any(r.goal_reached for r in results))
 

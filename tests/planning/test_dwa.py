@@ -6,14 +6,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from nav_helpers import drive, local_costmap, step_unicycle
 
-from simnav.config import DwaConfig, load_config
+from simnav.body import JACKAL
+from simnav.config import DwaConfig, RobotConfig, load_config
 from simnav.errors import ConfigError
 from simnav.mapping import COST_LETHAL
-from simnav.planning import DwaPlanner, dynamic_window, rollout, sample_velocities
+from simnav.planning import DriveLimits, DwaPlanner, dynamic_window, rollout, sample_velocities
 from simnav.types import Pose2D, Twist
 
 DT = 0.1
 EPS = 1e-9
+ROBOT = RobotConfig()
 
 
 def wall(cmap, x: float, y_lo: float = -5.0, y_hi: float = 5.0) -> None:
@@ -21,9 +23,9 @@ def wall(cmap, x: float, y_lo: float = -5.0, y_hi: float = 5.0) -> None:
     cmap.mark_obstacles_world(np.stack([np.full_like(ys, x), ys], axis=1))
 
 
-def touches_wall(pose: Pose2D, wall_x: float, cfg_cmap) -> bool:
-    """Whether the unpadded footprint rectangle reaches the wall's cell (x in [wall_x, wall_x + 0.05))."""
-    hl, hw = cfg_cmap.footprint_length_m / 2, cfg_cmap.footprint_width_m / 2
+def touches_wall(pose: Pose2D, wall_x: float) -> bool:
+    """Whether the robot's outline (no padding) reaches the wall's cell (x in [wall_x, wall_x + 0.05))."""
+    hl, hw = JACKAL.length_m / 2, JACKAL.width_m / 2
     c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
     corners_x = [pose.x_m + c * dx - s * dy for dx in (-hl, hl) for dy in (-hw, hw)]
     return max(corners_x) >= wall_x
@@ -34,22 +36,23 @@ def touches_wall(pose: Pose2D, wall_x: float, cfg_cmap) -> bool:
 
 def test_window_and_samples_respect_limits_and_include_stop_and_straight():
     cfg = DwaConfig()
-    window = dynamic_window(Twist(0.3, 0.2), DT, cfg)
+    window = dynamic_window(Twist(0.3, 0.2), DT, DriveLimits.of(cfg, ROBOT))
     v_lo, v_hi, w_lo, w_hi = window
-    assert v_lo == 0.0 and v_hi == cfg.max_vel_x  # acc 10 m/s^2 x 0.1 s spans the whole range
-    assert w_lo == -cfg.max_vel_theta and w_hi == cfg.max_vel_theta
+    assert v_lo == 0.0 and v_hi == cfg.max_v_mps  # acc 10 m/s^2 x 0.1 s spans the whole range
+    assert w_lo == -cfg.max_w_radps and w_hi == cfg.max_w_radps
     samples = sample_velocities(window, cfg)
     assert np.any((samples[:, 0] == 0) & (samples[:, 1] == 0))
     assert np.any((samples[:, 0] > 0) & (samples[:, 1] == 0))
     in_place = (samples[:, 0] == 0) & (samples[:, 1] != 0)
-    assert np.all(np.abs(samples[in_place, 1]) >= cfg.min_in_place_vel_theta)
+    assert np.all(np.abs(samples[in_place, 1]) >= cfg.min_in_place_w_radps)
     moving = samples[:, 0] > 0
-    assert samples[moving, 0].min() >= cfg.min_vel_x - EPS
+    assert samples[moving, 0].min() >= cfg.min_v_mps - EPS
 
 
 def test_narrow_window_with_low_acceleration():
-    cfg = DwaConfig(acc_lim_x=0.5, acc_lim_theta=1.0)
-    v_lo, v_hi, w_lo, w_hi = dynamic_window(Twist(0.3, 0.0), DT, cfg)
+    cfg = DwaConfig()
+    robot = RobotConfig(max_acc_mps2=0.5, max_alpha_radps2=1.0)
+    v_lo, v_hi, w_lo, w_hi = dynamic_window(Twist(0.3, 0.0), DT, DriveLimits.of(cfg, robot))
     assert (v_lo, v_hi) == pytest.approx((0.25, 0.35))
     assert (w_lo, w_hi) == pytest.approx((-0.1, 0.1))
     samples = sample_velocities((v_lo, v_hi, w_lo, w_hi), cfg)
@@ -76,44 +79,47 @@ def test_rollout_is_an_exact_arc():
        alpha=st.sampled_from([1.0, 3.2, 20.0]), dt=st.sampled_from([0.05, 0.1, 0.2]),
        obstacle=st.booleans())
 def test_commands_never_exceed_velocity_or_acceleration_limits(v, w, yaw, gx, gy, acc, alpha, dt, obstacle):
-    cfg = DwaConfig(acc_lim_x=acc, acc_lim_theta=alpha, vx_samples=4, vtheta_samples=8)
+    cfg = DwaConfig(v_samples=4, w_samples=8)
     cmap = local_costmap()
     if obstacle:
         wall(cmap, 0.6, -0.4, 0.4)
-    planner = DwaPlanner(cfg)
+    planner = DwaPlanner(cfg, RobotConfig(max_acc_mps2=acc, max_alpha_radps2=alpha))
     pose, twist = Pose2D(0.0, 0.0, yaw), Twist(v, w)
     for _ in range(3):  # a few ticks, so recovery phases are covered too
         res = planner.plan(pose, twist, None, (gx, gy), cmap, dt)
         cmd = res.cmd
-        assert cfg.escape_vel - EPS <= cmd.v_mps <= cfg.max_vel_x + EPS
-        assert abs(cmd.w_radps) <= cfg.max_vel_theta + EPS
+        assert cfg.escape_v_mps - EPS <= cmd.v_mps <= cfg.max_v_mps + EPS
+        assert abs(cmd.w_radps) <= cfg.max_w_radps + EPS
         assert abs(cmd.v_mps - twist.v_mps) <= acc * dt + EPS
         assert abs(cmd.w_radps - twist.w_radps) <= alpha * dt + EPS
         pose, twist = step_unicycle(pose, twist, cmd, dt, acc, alpha)
 
 
 def test_measured_velocity_beyond_limits_is_brought_back_inside():
-    cfg = DwaConfig(acc_lim_x=0.5)
-    res = DwaPlanner(cfg).plan(Pose2D(0, 0, 0), Twist(1.5, 3.0), None, (3.0, 0.0), local_costmap(), DT)
-    assert res.cmd.v_mps <= cfg.max_vel_x + EPS and abs(res.cmd.w_radps) <= cfg.max_vel_theta + EPS
+    cfg = DwaConfig()
+    res = DwaPlanner(cfg, RobotConfig(max_acc_mps2=0.5)).plan(Pose2D(0, 0, 0), Twist(1.5, 3.0), None, (3.0, 0.0),
+                                                              local_costmap(), DT)
+    assert res.cmd.v_mps <= cfg.max_v_mps + EPS and abs(res.cmd.w_radps) <= cfg.max_w_radps + EPS
 
 
 def test_many_random_states_with_jackal_limits():
-    cfg = DwaConfig(max_vel_x=2.0, max_vel_theta=4.0, acc_lim_x=20.0, acc_lim_theta=25.0, vx_samples=6,
-                    vtheta_samples=10, escape_vel=-0.5)
+    limits = JACKAL.limits
+    cfg = DwaConfig(max_v_mps=limits.max_v_mps, max_w_radps=limits.max_w_radps, v_samples=6, w_samples=10,
+                    escape_v_mps=-0.5)
+    robot = RobotConfig(max_acc_mps2=limits.max_acc_mps2, max_alpha_radps2=limits.max_alpha_radps2)
     rng = np.random.default_rng(7)
     cmap = local_costmap()
     wall(cmap, 1.0, -0.5, 0.5)
     for _ in range(40):
-        v = rng.uniform(cfg.escape_vel, cfg.max_vel_x)
-        w = rng.uniform(-cfg.max_vel_theta, cfg.max_vel_theta)
+        v = rng.uniform(cfg.escape_v_mps, cfg.max_v_mps)
+        w = rng.uniform(-cfg.max_w_radps, cfg.max_w_radps)
         twist = Twist(v, w)
-        res = DwaPlanner(cfg).plan(Pose2D(0, 0, rng.uniform(-3, 3)), twist, None, tuple(rng.uniform(-4, 4, 2)),
-                                   cmap, 0.05)
-        assert cfg.escape_vel - EPS <= res.cmd.v_mps <= cfg.max_vel_x + EPS
-        assert abs(res.cmd.w_radps) <= cfg.max_vel_theta + EPS
-        assert abs(res.cmd.v_mps - v) <= cfg.acc_lim_x * 0.05 + EPS
-        assert abs(res.cmd.w_radps - w) <= cfg.acc_lim_theta * 0.05 + EPS
+        res = DwaPlanner(cfg, robot).plan(Pose2D(0, 0, rng.uniform(-3, 3)), twist, None,
+                                          tuple(rng.uniform(-4, 4, 2)), cmap, 0.05)
+        assert cfg.escape_v_mps - EPS <= res.cmd.v_mps <= cfg.max_v_mps + EPS
+        assert abs(res.cmd.w_radps) <= cfg.max_w_radps + EPS
+        assert abs(res.cmd.v_mps - v) <= robot.max_acc_mps2 * 0.05 + EPS
+        assert abs(res.cmd.w_radps - w) <= robot.max_alpha_radps2 * 0.05 + EPS
 
 
 # ----------------------------------------------------------------------------------------- closed loop
@@ -140,14 +146,12 @@ def test_follows_a_path_around_an_obstacle():
 
 
 def test_stops_before_a_wall_with_the_goal_behind_it():
-    from simnav.config import CostmapConfig
-
     cmap = local_costmap()
     wall_x = 2.0
     wall(cmap, wall_x)  # spans the whole local window: no way around
     run = drive(cmap, Pose2D(0.0, 0.0, 0.0), (4.0, 0.0), max_time_s=20.0)
     assert not run.reached
-    assert not any(touches_wall(p, wall_x, CostmapConfig()) for p in run.poses)
+    assert not any(touches_wall(p, wall_x) for p in run.poses)
     traj = np.array([[p.x_m, p.y_m, p.yaw_rad] for p in run.poses])
     assert not cmap.footprint_collides(traj).any()
     # It did drive up to the wall rather than refusing to move.
@@ -158,10 +162,11 @@ def test_stops_before_a_wall_with_the_goal_behind_it():
 
 def test_braking_test_rejects_what_cannot_stop_in_time():
     # Slow deceleration: 0.5 m/s needs 0.25 m to stop at 0.5 m/s^2, the wall is closer than that.
-    cfg = DwaConfig(acc_lim_x=0.5, brake_acc_mps2=0.5, reject_any_collision=False, sim_time_s=4.0)
+    cfg = DwaConfig(brake_acc_mps2=0.5, reject_any_collision=False, sim_time_s=4.0)
+    robot = RobotConfig(max_acc_mps2=0.5)
     cmap = local_costmap()
     wall(cmap, 0.5)
-    planner = DwaPlanner(cfg)
+    planner = DwaPlanner(cfg, robot)
     res = planner.plan(Pose2D(0.0, 0.0, 0.0), Twist(0.45, 0.0), None, (4.0, 0.0), cmap, DT)
     costs = res.sample_costs
     straight = res.samples[:, 1] == 0.0
@@ -174,7 +179,7 @@ def test_braking_test_rejects_what_cannot_stop_in_time():
     assert np.all(~np.isfinite(costs[too_fast]))
     assert np.all(np.isfinite(costs[slow_enough]))
     # Without the wall they are all fine.
-    res = DwaPlanner(cfg).plan(Pose2D(0.0, 0.0, 0.0), Twist(0.45, 0.0), None, (4.0, 0.0), local_costmap(), DT)
+    res = DwaPlanner(cfg, robot).plan(Pose2D(0.0, 0.0, 0.0), Twist(0.45, 0.0), None, (4.0, 0.0), local_costmap(), DT)
     assert np.all(np.isfinite(res.sample_costs[res.samples[:, 1] == 0.0]))
 
 
@@ -186,13 +191,13 @@ def test_recovery_rotates_toward_the_path_then_backs_up():
     ys = np.arange(-0.2, 0.6, 0.02)
     for y in (-0.45, 0.45):
         cmap.mark_obstacles_world(np.stack([ys, np.full_like(ys, y)], axis=1))
-    planner = DwaPlanner(cfg)
+    planner = DwaPlanner(cfg, ROBOT)
     pose, twist = Pose2D(0.0, 0.0, 0.0), Twist()
     phases = []
     for _ in range(40):
         res = planner.plan(pose, twist, None, (3.0, 0.0), cmap, DT)
         phases.append(res.recovery)
-        pose, twist = step_unicycle(pose, twist, res.cmd, DT, cfg.acc_lim_x, cfg.acc_lim_theta)
+        pose, twist = step_unicycle(pose, twist, res.cmd, DT, ROBOT.max_acc_mps2, ROBOT.max_alpha_radps2)
         fp = cmap.footprint_collides(np.array([pose.x_m, pose.y_m, pose.yaw_rad]))
         assert not fp
     assert "backup" in phases
@@ -202,31 +207,31 @@ def test_recovery_rotates_toward_the_path_then_backs_up():
 def test_recovery_turns_in_place_when_facing_away_and_blocked():
     cmap = local_costmap()
     wall(cmap, 0.5, -1.0, 1.0)  # right in front; the goal is behind
-    res = DwaPlanner(DwaConfig()).plan(Pose2D(0.0, 0.0, 0.0), Twist(), None, (-3.0, 0.0), cmap, DT)
+    res = DwaPlanner(DwaConfig(), ROBOT).plan(Pose2D(0.0, 0.0, 0.0), Twist(), None, (-3.0, 0.0), cmap, DT)
     assert res.cmd.v_mps == 0.0 and abs(res.cmd.w_radps) > 0.0
 
 
 def test_goal_reached_brakes_to_a_stop():
     cfg = DwaConfig()
-    res = DwaPlanner(cfg).plan(Pose2D(0.0, 0.0, 0.0), Twist(0.5, 0.3), None, (0.1, 0.0), local_costmap(), DT)
+    res = DwaPlanner(cfg, ROBOT).plan(Pose2D(0.0, 0.0, 0.0), Twist(0.5, 0.3), None, (0.1, 0.0), local_costmap(), DT)
     assert res.goal_reached and res.cmd == Twist(0.0, 0.0)
 
 
 def test_deterministic():
     cmap = local_costmap()
     wall(cmap, 1.2, -0.3, 0.3)
-    a = DwaPlanner(DwaConfig()).plan(Pose2D(0, 0, 0.1), Twist(0.2, 0.1), None, (3.0, 0.5), cmap, DT)
-    b = DwaPlanner(DwaConfig()).plan(Pose2D(0, 0, 0.1), Twist(0.2, 0.1), None, (3.0, 0.5), cmap, DT)
+    a = DwaPlanner(DwaConfig(), ROBOT).plan(Pose2D(0, 0, 0.1), Twist(0.2, 0.1), None, (3.0, 0.5), cmap, DT)
+    b = DwaPlanner(DwaConfig(), ROBOT).plan(Pose2D(0, 0, 0.1), Twist(0.2, 0.1), None, (3.0, 0.5), cmap, DT)
     assert a.cmd == b.cmd and np.array_equal(a.trajectory, b.trajectory)
 
 
 def test_unknown_can_be_treated_as_an_obstacle():
-    res = DwaPlanner(DwaConfig(unknown_is_obstacle=True)).plan(Pose2D(0, 0, 0), Twist(), None, (3.0, 0.0),
-                                                               local_costmap(), DT)
+    cfg = DwaConfig(unknown_is_obstacle=True)
+    res = DwaPlanner(cfg, ROBOT).plan(Pose2D(0, 0, 0), Twist(), None, (3.0, 0.0), local_costmap(), DT)
     assert res.n_admissible == 0 or res.cmd.v_mps <= 0.0
     cmap = local_costmap()
     cmap.mark_free_world(cmap.cell_centres().reshape(-1, 2))
-    res = DwaPlanner(DwaConfig(unknown_is_obstacle=True)).plan(Pose2D(0, 0, 0), Twist(), None, (3.0, 0.0), cmap, DT)
+    res = DwaPlanner(cfg, ROBOT).plan(Pose2D(0, 0, 0), Twist(), None, (3.0, 0.0), cmap, DT)
     assert res.cmd.v_mps > 0.0
     assert COST_LETHAL == 254
 
@@ -234,8 +239,8 @@ def test_unknown_can_be_treated_as_an_obstacle():
 # ----------------------------------------------------------------------------------------- config
 
 
-@pytest.mark.parametrize("override", ["dwa.max_vel_x=2.5", "dwa.max_vel_theta=4.5", "dwa.min_vel_x=0.8",
-                                      "dwa.acc_lim_x=0", "dwa.escape_vel=0.2", "dwa.sim_time_s=-1",
+@pytest.mark.parametrize("override", ["dwa.max_v_mps=2.5", "dwa.max_w_radps=4.5", "dwa.min_v_mps=0.8",
+                                      "robot.max_acc_mps2=0", "dwa.escape_v_mps=0.2", "dwa.sim_time_s=-1",
                                       "costmap.obstacle_max_height_m=0.01", "costmap.resolution_m=0",
                                       "global_planner.replan_period_s=0"])
 def test_config_rejects_bad_limits(override):
@@ -244,13 +249,13 @@ def test_config_rejects_bad_limits(override):
 
 
 def test_config_accepts_jackal_hardware_limits():
-    cfg = load_config(overrides=["dwa.max_vel_x=2.0", "dwa.max_vel_theta=4.0", "dwa.acc_lim_x=20"])
-    assert cfg.dwa.max_vel_x == 2.0 and cfg.dwa.max_vel_theta == 4.0
+    cfg = load_config(overrides=["dwa.max_v_mps=2.0", "dwa.max_w_radps=4.0", "robot.max_acc_mps2=20"])
+    assert cfg.dwa.max_v_mps == 2.0 and cfg.dwa.max_w_radps == 4.0 and cfg.robot.max_acc_mps2 == 20.0
     assert cfg.costmap.resolution_m == 0.05 and cfg.costmap.inflation_radius_m == 0.30
 
 
 def test_turns_in_place_first_when_the_path_is_behind():
-    res = DwaPlanner(DwaConfig()).plan(Pose2D(0.0, 0.0, 0.0), Twist(), None, (-3.0, 0.2), local_costmap(), DT)
+    res = DwaPlanner(DwaConfig(), ROBOT).plan(Pose2D(0.0, 0.0, 0.0), Twist(), None, (-3.0, 0.2), local_costmap(), DT)
     assert res.mode == "turn" and res.cmd.v_mps == 0.0 and res.cmd.w_radps > 0.0  # the short way round
 
 
