@@ -257,7 +257,7 @@ class DwaPlanner:
     @property
     def brake_acc_mps2(self) -> float:
         """Deceleration assumed by the braking admissibility test (m/s^2)."""
-        return self.limits.acc_mps2 if self.cfg.brake_acc_mps2 is None else self.cfg.brake_acc_mps2
+        return self.limits.brake_acc_mps2
 
     @property
     def _unknown_cost(self) -> int:

@@ -49,6 +49,7 @@ class DriveLimits:
         min_in_place_w_radps: slowest in-place rotation worth commanding (rad/s).
         acc_mps2: the robot's linear acceleration limit (m/s^2).
         alpha_radps2: the robot's angular acceleration limit (rad/s^2).
+        brake_acc_mps2: the deceleration the braking tests assume (m/s^2).
     """
 
     max_v_mps: float
@@ -57,12 +58,14 @@ class DriveLimits:
     min_in_place_w_radps: float
     acc_mps2: float
     alpha_radps2: float
+    brake_acc_mps2: float
 
     @classmethod
     def of(cls, dwa: DwaConfig, robot: RobotConfig) -> DriveLimits:
-        """The planner's speed limits with the robot's acceleration limits."""
+        """The planner's speed limits with the robot's acceleration limits (and `dwa.brake_acc_mps2` if set)."""
+        brake = robot.max_acc_mps2 if dwa.brake_acc_mps2 is None else dwa.brake_acc_mps2
         return cls(dwa.max_v_mps, dwa.escape_v_mps, dwa.max_w_radps, dwa.min_in_place_w_radps, robot.max_acc_mps2,
-                   robot.max_alpha_radps2)
+                   robot.max_alpha_radps2, brake)
 
     def toward(self, twist: Twist, v: float, w: float, dt_s: float) -> Twist:
         """Command (v, w) limited to the acceleration and velocity limits from the measured `twist` over `dt_s`."""

@@ -136,8 +136,7 @@ class Recovery:
         if remaining <= 0.0:
             return None, p0[None, :]
         # The stretch still to go plus the braking distance at escape speed must be clear.
-        brake = limits.acc_mps2 if cfg.brake_acc_mps2 is None else cfg.brake_acc_mps2
-        reach = remaining + limits.escape_v_mps ** 2 / (2.0 * brake)
+        reach = remaining + limits.escape_v_mps ** 2 / (2.0 * limits.brake_acc_mps2)
         n = max(2, math.ceil(reach / BACKUP_CHECK_STEP_M))
         s = -np.linspace(0.0, reach, n + 1)
         poses = np.stack([p0[0] + s * math.cos(p0[2]), p0[1] + s * math.sin(p0[2]), np.full(n + 1, p0[2])], axis=1)
