@@ -8,6 +8,7 @@ names the dotted key and what is allowed. The same loader reads the sweep and tu
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import math
@@ -552,6 +553,64 @@ REMOVED_KEYS: typing.Mapping[str, str] = types.MappingProxyType({
     "costmap.footprint_length_m": _OUTLINE_HINT,
     "costmap.footprint_width_m": _OUTLINE_HINT,
 })
+
+
+#: The values the removed keys always had: a saved config holding exactly these upgrades without a change.
+_REMOVED_KEY_VALUES: typing.Mapping[str, float] = types.MappingProxyType({
+    "costmap.footprint_length_m": JACKAL.length_m,
+    "costmap.footprint_width_m": JACKAL.width_m,
+})
+
+
+def upgrade_saved_config(data: dict[str, Any]) -> dict[str, Any]:
+    """A resolved config saved by an older simnav (a trial's config.yaml), in today's key names.
+
+    Renamed keys move to their new names; a removed key is dropped where it held the value that is now fixed
+    (the robot's outline). A resumed sweep compares finished trials through this, so a sweep started before a
+    key was renamed resumes instead of calling every finished trial stale.
+
+    Args:
+        data: the nested mapping read from the YAML file (not modified).
+
+    Raises:
+        ConfigError: a renamed key whose new name is also present with another value, or a removed key that
+            held another value than the fixed one: the saved run's configuration cannot be expressed today.
+    """
+    out = copy.deepcopy(data)
+    for old, new in RENAMED_KEYS.items():
+        found, value = _pop_dotted(out, old)
+        if not found:
+            continue
+        present, current = _pop_dotted(out, new)
+        if present and current != value:
+            raise ConfigError(f"{old} ({value!r}) was renamed {new}, which the same file sets to {current!r}")
+        _set_dotted(out, new, value)
+    for old, fixed in _REMOVED_KEY_VALUES.items():
+        found, value = _pop_dotted(out, old)
+        if found and not (isinstance(value, (int, float)) and math.isclose(value, fixed, abs_tol=1e-9)):
+            raise ConfigError(f"{old} is no longer a setting ({value!r} here): {REMOVED_KEYS[old]}")
+    return out
+
+
+def _pop_dotted(data: dict[str, Any], dotted: str) -> tuple[bool, Any]:
+    """Remove `a.b.c` from nested `data`: (whether it was there, its value)."""
+    *path, last = dotted.split(".")
+    node = data
+    for part in path:
+        node = node.get(part)
+        if not isinstance(node, dict):
+            return False, None
+    if last not in node:
+        return False, None
+    return True, node.pop(last)
+
+
+def _set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
+    *path, last = dotted.split(".")
+    node = data
+    for part in path:
+        node = node.setdefault(part, {})
+    node[last] = value
 
 
 def _retired_key_error(key: str) -> ConfigError | None:

@@ -16,7 +16,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from simnav.config import SimnavConfig, first_difference, format_override, load_config, read_yaml_mapping, to_dict
+from simnav.config import (
+    SimnavConfig,
+    build_config,
+    first_difference,
+    format_override,
+    load_config,
+    read_yaml_mapping,
+    to_dict,
+    upgrade_saved_config,
+)
 from simnav.errors import ConfigError
 from simnav.experiments.rows import TrialRow
 from simnav.experiments.specs import SweepSpec
@@ -106,8 +115,9 @@ def check_finished_trials(spec: SweepSpec, jobs: Sequence[TrialJob]) -> None:
         if not trial_done(folder):
             continue
         try:
-            load_config(SimnavConfig, [folder / "config.yaml"])  # still a valid config (no removed keys)
-            there = read_yaml_mapping(folder / "config.yaml")
+            # In today's key names (a sweep may have started before a key was renamed), and still valid.
+            there = upgrade_saved_config(read_yaml_mapping(folder / "config.yaml"))
+            build_config(SimnavConfig, there)
         except ConfigError as exc:
             stale.append(f"{folder}: {exc}")
             continue

@@ -193,6 +193,19 @@ def test_resuming_into_trials_made_with_another_configuration_is_refused(tmp_pat
     del saved["early_exit"]["max_skip_ticks"]
     (folder / "config.yaml").write_text(yaml.safe_dump(saved))
     jobs_module.check_finished_trials(spec, sweep_jobs(spec, tmp_path))
+    # Saved by a simnav from before keys were renamed (and the footprint became the robot's outline): the same run.
+    saved["dwa"]["max_vel_x"] = saved["dwa"].pop("max_v_mps")
+    saved["dwa"]["acc_lim_x"] = saved["robot"].pop("max_acc_mps2")
+    saved["costmap"]["footprint_length_m"] = 0.51
+    (folder / "config.yaml").write_text(yaml.safe_dump(saved))
+    jobs_module.check_finished_trials(spec, sweep_jobs(spec, tmp_path))
+    # ... but an outline that is no longer expressible makes the trial another configuration.
+    saved["costmap"]["footprint_length_m"] = 0.60
+    (folder / "config.yaml").write_text(yaml.safe_dump(saved))
+    with pytest.raises(ConfigError, match=r"footprint_length_m is no longer a setting \(0\.6 here\)"):
+        jobs_module.check_finished_trials(spec, sweep_jobs(spec, tmp_path))
+    saved["costmap"]["footprint_length_m"] = 0.51
+    (folder / "config.yaml").write_text(yaml.safe_dump(saved))
     # The sweep file was edited since: the finished trial does not match any more.
     edited = dataclasses.replace(spec, set=(*spec.set, "trial.latency_fixed_s=0.1"))
     with pytest.raises(ConfigError, match=r"1 finished trial.*trial\.latency_fixed_s \(0\.05 there, 0\.1 now\)"):
