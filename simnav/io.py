@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import contextlib
+import glob
 import math
 import os
+import re
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -35,32 +37,6 @@ def staging_file(parent: Path, prefix: str, suffix: str = "") -> Path:
     return Path(name)
 
 
-@contextlib.contextmanager
-def atomic_output_dir(out_dir: Path | str) -> Iterator[Path]:
-    """Yield a staging folder whose files are moved into `out_dir` only if the block succeeds.
-
-    The staging folder sits next to `out_dir` (same file system, so the moves are renames). On an exception it is
-    removed and `out_dir` is left as it was: a new folder is never created half-full.
-    """
-    out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    staging = staging_dir(out_dir.parent, f".{out_dir.name}.tmp-")
-    try:
-        yield staging
-        if not out_dir.exists():
-            os.replace(staging, out_dir)
-            return
-        for item in staging.iterdir():
-            target = out_dir / item.name
-            if target.is_dir() and not item.is_dir():
-                raise IsADirectoryError(f"{target} is a folder; cannot replace it with a file")
-            if target.is_dir():
-                shutil.rmtree(target)
-            os.replace(item, target)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-
-
 def check_output_dir(out_dir: Path | str, what: str = "--out") -> Path:
     """Refuse an output folder that cannot be made or written, before any work is done.
 
@@ -80,13 +56,73 @@ def check_output_dir(out_dir: Path | str, what: str = "--out") -> Path:
     return out_dir
 
 
+def check_replaceable(out_dir: Path | str, names: Collection[str], what: str) -> Path:
+    """Refuse, before any work, an output folder that a run of `what` may not replace whole.
+
+    A run's folder is replaced as a whole (`replaced_output_dir`), so it may hold nothing but the files an
+    earlier run of the same kind writes (`names`): `--out results` must not delete everything under results/.
+
+    Raises:
+        ConfigError: what `check_output_dir` refuses, or `out_dir` holds a file or folder not in `names`.
+    """
+    out_dir = check_output_dir(out_dir)
+    if out_dir.is_dir():
+        foreign = sorted(p.name for p in out_dir.iterdir() if p.name not in names)
+        if foreign:
+            more = f" and {len(foreign) - 1} more" if len(foreign) > 1 else ""
+            a = "an" if what[:1] in "aeiou" else "a"
+            raise ConfigError(f"--out {out_dir}: holds {foreign[0]!r}{more}, which {a} {what} does not write; {a} "
+                              f"{what} replaces its folder whole, so name a new folder or one an earlier {what} "
+                              "wrote")
+    return out_dir
+
+
+# Staging names carry the writer's process id, so a later run can tell the leftovers of a killed run (its process
+# is gone) from the staging of a run still going: .<name>.tmp-<pid>-<random>, .<name>.old-<pid>-<random>.
+_LEFTOVER = re.compile(r"\.(?P<name>.+)\.(?P<kind>tmp|old)-(?P<pid>\d+)-[^/]*")
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def remove_leftovers(out_dir: Path | str) -> None:
+    """Delete what runs killed while writing `out_dir` left beside it, and restore a run killed mid-swap.
+
+    A SIGKILL skips every cleanup: it can leave a staging folder (`.<name>.tmp-<pid>-*`) beside `out_dir`, or,
+    killed between the two renames of `replaced_output_dir`, the previous run parked in `.<name>.old-<pid>-*`
+    with `out_dir` gone; that run is moved back. Leftovers of processes still running are kept.
+    """
+    out_dir = Path(out_dir)
+    if not out_dir.parent.is_dir():
+        return
+    for path in sorted(out_dir.parent.glob(f".{glob.escape(out_dir.name)}.*-*")):
+        match = _LEFTOVER.fullmatch(path.name)
+        if match is None or match["name"] != out_dir.name or _running(int(match["pid"])):
+            continue
+        parked = path / out_dir.name
+        if match["kind"] == "old" and parked.is_dir() and not out_dir.exists():
+            os.replace(parked, out_dir)
+        if path.is_dir():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
+
+
 @contextlib.contextmanager
 def replaced_output_dir(out_dir: Path | str) -> Iterator[Path]:
     """Yield a staging folder that replaces `out_dir` as a whole only if the block succeeds.
 
-    For outputs that are one run (a trial's folder): a folder never holds files of two runs, and an interrupted
-    or failed run leaves `out_dir` as it was (an earlier complete run, or nothing). The staging folder sits next
-    to `out_dir`, so the swap is two renames.
+    For outputs that are one run (a trial's folder, a render, an evaluation): a folder never holds files of two
+    runs, and an interrupted or failed run leaves `out_dir` as it was (an earlier complete run, or nothing). The
+    staging folder sits next to `out_dir`, so the swap is two renames; what a killed run left there is removed
+    first (`remove_leftovers`). Callers check up front that `out_dir` may be replaced (`check_replaceable`).
 
     Raises:
         NotADirectoryError: `out_dir` exists and is not a folder.
@@ -95,12 +131,14 @@ def replaced_output_dir(out_dir: Path | str) -> Iterator[Path]:
     if out_dir.exists() and not out_dir.is_dir():
         raise NotADirectoryError(f"{out_dir} is a file, not a folder")
     out_dir.parent.mkdir(parents=True, exist_ok=True)
-    staging = staging_dir(out_dir.parent, f".{out_dir.name}.tmp-")
+    remove_leftovers(out_dir)
+    pid = os.getpid()
+    staging = staging_dir(out_dir.parent, f".{out_dir.name}.tmp-{pid}-")
     try:
         yield staging
         old = None
         if out_dir.exists():
-            old = staging_dir(out_dir.parent, f".{out_dir.name}.old-")
+            old = staging_dir(out_dir.parent, f".{out_dir.name}.old-{pid}-")
             os.replace(out_dir, old / out_dir.name)
         os.replace(staging, out_dir)
         if old is not None:

@@ -13,7 +13,7 @@ from PIL import Image
 
 from simnav.config import SimnavConfig, save_config
 from simnav.errors import ConfigError
-from simnav.io import atomic_output_dir
+from simnav.io import check_replaceable, replaced_output_dir
 from simnav.perception.base import Perceiver
 from simnav.perception.factory import BACKENDS, make_perceiver
 from simnav.perception.metrics import LevelMetrics, evaluate_pyramid
@@ -22,6 +22,9 @@ from simnav.sim.preview import comparison_top_view, compose_preview
 from simnav.sim.scene import open_scene
 from simnav.types import Pose2D, StereoFrame
 from simnav.voxels import OccupancyPyramid
+
+#: What a render writes; its folder holds these and nothing else (it is replaced whole).
+SNAPSHOT_FILES = ("left.png", "right.png", "depth.npy", "occupancy.npz", "preview.png", "config.yaml")
 
 
 def save_png(path: Path, rgb: np.ndarray) -> None:
@@ -69,11 +72,11 @@ def render_snapshot(world: str, out_dir: Path | str, cfg: SimnavConfig, pose: Po
     `roi_min_m`, `voxel_size_m`, and for each backend `<backend>_8` ... `<backend>_64` thresholded at
     `costmap.occupancy_threshold`), `preview.png` (left | right | depth | occupancy from above | one tile per
     backend: found, missed and phantom voxels from above) and `config.yaml`. Nothing is written unless everything
-    succeeds.
+    succeeds: the folder is built aside and replaces `out_dir` whole, so it never mixes two renders.
 
     Args:
         world: a world source, e.g. "office", "barn:1", "random:corridor:3".
-        out_dir: output folder (created; existing files of the same names are replaced).
+        out_dir: output folder: new, or one an earlier render wrote (replaced whole).
         cfg: resolved configuration.
         pose: robot pose in the world frame; the world's start when None.
         backends: perception backends to run on the frame (e.g. "sgbm", "stereovoxelnet").
@@ -82,9 +85,10 @@ def render_snapshot(world: str, out_dir: Path | str, cfg: SimnavConfig, pose: Po
         The paths written, and what each backend perceived.
 
     Raises:
-        ConfigError: an unknown backend, or a network checkpoint that does not fit the camera or ROI (checked
-            before anything is rendered or written).
+        ConfigError: an unknown backend, a network checkpoint that does not fit the camera or ROI, or an
+            `out_dir` holding other files (checked before anything is rendered or written).
     """
+    check_replaceable(out_dir, SNAPSHOT_FILES, "render")
     backends = list(dict.fromkeys(backends))  # a backend named twice runs once
     for backend in backends:
         if backend not in BACKENDS:
@@ -101,8 +105,7 @@ def render_snapshot(world: str, out_dir: Path | str, cfg: SimnavConfig, pose: Po
               f"{p.backend}: IoU {p.metrics[-1].iou:.2f}") for p in perceived]
     preview = compose_preview(frame.left_rgb, frame.right_rgb, frame.depth_m, min(frame.camera.far_m, 10.0),
                               visible, geometry, tiles)
-    names = ["left.png", "right.png", "depth.npy", "occupancy.npz", "preview.png", "config.yaml"]
-    with atomic_output_dir(out_dir) as staging:
+    with replaced_output_dir(out_dir) as staging:
         save_png(staging / "left.png", frame.left_rgb)
         save_png(staging / "right.png", frame.right_rgb)
         np.save(staging / "depth.npy", frame.depth_m.astype(np.float32))
@@ -116,4 +119,4 @@ def render_snapshot(world: str, out_dir: Path | str, cfg: SimnavConfig, pose: Po
         (staging / "occupancy.npz").write_bytes(buffer.getvalue())
         save_png(staging / "preview.png", preview)
         save_config(cfg, staging / "config.yaml")
-    return [Path(out_dir) / name for name in names], perceived
+    return [Path(out_dir) / name for name in SNAPSHOT_FILES], perceived

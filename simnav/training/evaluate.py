@@ -35,7 +35,7 @@ import torch
 from simnav.config import SgbmConfig, to_dict
 from simnav.data.layout import DEPTH_SCALE_PER_M, SPLITS, DatasetError, read_png, read_pyramid_npz, sample_paths
 from simnav.errors import ConfigError
-from simnav.io import atomic_output_dir
+from simnav.io import check_replaceable, replaced_output_dir
 from simnav.perception.base import Perceiver
 from simnav.perception.metrics import evaluate_pyramid
 from simnav.perception.network_backend import StereoVoxelNetPerceiver, shipped_checkpoint
@@ -54,6 +54,8 @@ LABELS = {"sgbm": "SGBM pipeline (OpenCV StereoSGBM)", "network_dense": "StereoV
 IMAGE_METHODS = ("sgbm", "network_dense", "network_sparse")
 #: Training samples (spread evenly over the train split) the constant prior is fitted on.
 PRIOR_SAMPLES = 300
+#: What an evaluation writes; its folder holds these and nothing else (it is replaced whole).
+EVAL_FILES = ("results.md", "results.json")
 
 
 def load_frame(root: Path, sid: str, camera: CameraModel, n_voxels: int,
@@ -175,7 +177,8 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
 
     Args:
         data_dir: a simnav dataset folder.
-        out_dir: where results.md and results.json go (written atomically; created if needed).
+        out_dir: where results.md and results.json go: a new folder or one an earlier evaluation wrote, replaced
+            whole once both are written (an interrupted run leaves the earlier results or nothing).
         split: "train", "val", "test" or "all".
         checkpoint: weights-only network checkpoint; None = the shipped one of the default `perception.model`.
         num: evaluate this many frames spread evenly over the split (None = all).
@@ -188,8 +191,10 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
 
     Raises:
         DatasetError: not a dataset, empty split, a bad sample (unless skip_bad).
-        ConfigError / CheckpointError: no checkpoint, or one made for another camera, ROI or input size.
+        ConfigError / CheckpointError: no checkpoint, or one made for another camera, ROI or input size; an
+            `out_dir` holding other files.
     """
+    check_replaceable(out_dir, EVAL_FILES, "evaluation")
     root = Path(data_dir)
     if split not in (*SPLITS, "all"):
         raise ConfigError(f"--split {split!r}: choose one of {', '.join(SPLITS)} or all")
@@ -275,7 +280,7 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
         "methods": methods,
     }
     out = Path(out_dir)
-    with atomic_output_dir(out) as staging:
+    with replaced_output_dir(out) as staging:
         (staging / "results.json").write_text(json.dumps(results, indent=2, allow_nan=False,
                                                          default=_json_default) + "\n")
         (staging / "results.md").write_text(format_results(results))

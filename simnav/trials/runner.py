@@ -16,7 +16,7 @@ from tqdm import tqdm
 
 from simnav.config import SimnavConfig, save_config
 from simnav.errors import PoseError
-from simnav.io import atomic_write_bytes, check_output_dir, finite_json, replaced_output_dir
+from simnav.io import atomic_write_bytes, check_replaceable, finite_json, replaced_output_dir
 from simnav.sim.scene import check_pose_in_bounds, open_scene
 from simnav.sim.world_sources import resolve_world
 from simnav.sim.world_spec import WorldSpec
@@ -30,6 +30,10 @@ from simnav.trials.video import TrialVideo
 from simnav.types import Pose2D
 
 log = logging.getLogger(__name__)
+
+#: What a trial writes (error.txt when it ended in error or a sweep recorded its failure, trial.mp4 with video);
+#: its folder holds these and nothing else (it is replaced whole).
+TRIAL_FILES = ("config.yaml", "steps.csv", "metrics.json", "trajectory.png", "compute.png", "trial.mp4", "error.txt")
 
 
 @dataclass
@@ -64,7 +68,7 @@ def run_trial(world: str | WorldSpec, cfg: SimnavConfig, out_dir: Path | str, vi
     Returns:
         The output folder and the metrics.
     """
-    out_dir = check_output_dir(out_dir)
+    out_dir = check_replaceable(out_dir, TRIAL_FILES, "trial")
     spec = resolve_world(world) if isinstance(world, str) else world
     cfg.trial.physics_steps_per_tick(cfg.physics.rate_hz)
     validate_goal(spec, spec.goal_xy)
