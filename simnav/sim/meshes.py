@@ -221,9 +221,15 @@ def load_uv_mesh(path: Path | str) -> UVMesh:
     path = Path(path)
     if not path.is_file():
         raise WorldError(f"mesh file {path} not found; check the path (relative paths are relative to the YAML)")
+    is_obj = path.suffix.lower() == ".obj"
+    if is_obj:
+        check_obj_text(path)
     try:
         loaded = trimesh.load(str(path), process=False, maintain_order=True)
     except Exception as exc:  # trimesh raises many exception types for bad files
+        if is_obj:
+            raise WorldError(f"mesh file {path} is not a valid OBJ mesh ({exc}); export it again as OBJ with "
+                             "UVs") from None
         raise WorldError(f"mesh file {path}: cannot be read ({exc}); export it as OBJ with UVs") from None
     geometries = list(loaded.dump() if isinstance(loaded, trimesh.Scene) else [loaded])
     parts = []
@@ -235,8 +241,26 @@ def load_uv_mesh(path: Path | str) -> UVMesh:
         parts.append(UVMesh(np.asarray(geom.vertices, float), np.asarray(geom.faces, np.int64),
                             np.asarray(uv, float), np.asarray(geom.vertex_normals, float)))
     if not parts:
-        raise WorldError(f"mesh file {path} holds no triangles")
+        what = "is not a valid OBJ mesh (no faces)" if is_obj else "holds no triangles"
+        raise WorldError(f"mesh file {path} {what}; export it as OBJ with UVs")
     return concatenate(parts)
+
+
+def check_obj_text(path: Path) -> None:
+    """Refuse an OBJ file that is not UTF-8 text before a mesh reader guesses its encoding.
+
+    OBJ is a text format; trimesh hands bytes it cannot decode to an optional charset detector, so a binary or
+    garbage file would otherwise fail with a message about that package (or about a missing one).
+
+    Raises:
+        WorldError: naming the file and the first byte that is not UTF-8.
+    """
+    data = path.read_bytes()
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise WorldError(f"mesh file {path} is not a valid OBJ mesh: not text (byte 0x{data[exc.start]:02x} at "
+                         f"offset {exc.start} is not UTF-8); export it as OBJ with UVs") from None
 
 
 # ---------------------------------------------------------------------------------------------------------------
