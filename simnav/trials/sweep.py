@@ -45,6 +45,7 @@ from tqdm import tqdm
 from simnav.config import SimnavConfig, first_difference, load_config, read_yaml_mapping, to_dict
 from simnav.errors import ConfigError
 from simnav.io import atomic_write_bytes
+from simnav.processes import quiet_pool
 
 log = logging.getLogger(__name__)
 
@@ -352,7 +353,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, workers: int = 1, progress: 
         else:
             context = multiprocessing.get_context("spawn")
             # One task per process: every trial gets a clean interpreter and pybullet client.
-            with context.Pool(processes=workers, maxtasksperchild=1) as pool:
+            with quiet_pool(context, workers, maxtasksperchild=1) as pool:
                 for row in pool.imap_unordered(run_job, todo):
                     fresh[(row["config_id"], row["world"], row["seed"])] = row
                     bar.update(1)
