@@ -6,6 +6,7 @@ perception backend (StereoVoxelNet, SGBM or the ground-truth oracle).
 
 from __future__ import annotations
 
+import math
 import time
 
 import cv2
@@ -20,6 +21,7 @@ from simnav.perception.early_exit import make_policy
 from simnav.perception.factory import make_perceiver
 from simnav.planning.dwa import DwaPlanner
 from simnav.planning.global_planner import GlobalPlanner
+from simnav.planning.safety import max_perception_age_s
 from simnav.trials.agent import AgentStep
 from simnav.types import ComputeRecord, Odometry, Pose2D, StereoFrame
 
@@ -34,13 +36,14 @@ class StereoDwaAgent:
         self.perceiver = perceiver if perceiver is not None else make_perceiver(cfg)
         self.policy = make_policy(cfg.early_exit)
         self.global_planner = GlobalPlanner(cfg.global_planner)
-        self.dwa = DwaPlanner(cfg.dwa)
+        self.dwa = DwaPlanner(cfg.dwa, max_perception_age_s(cfg))  # brakes to a stop on stale perception
         self.dt_s = 1.0 / cfg.trial.control_rate_hz
         self.level = self.policy.reset()
         self.local_map: Costmap | None = None
         self.global_map: Costmap | None = None
         self.goal = np.zeros(2)
         self.path: np.ndarray | None = None
+        self.perceived_at_s: float | None = None  # sim time of the newest perceived frame
 
     def reset(self, start: Pose2D, goal_xy: tuple[float, float]) -> None:
         """Empty maps around the start, no path, the policy's first level."""
@@ -51,6 +54,7 @@ class StereoDwaAgent:
         self.dwa.reset()
         self.level = self.policy.reset()
         self.path = None
+        self.perceived_at_s = None
 
     def act(self, frame: StereoFrame, odometry: Odometry) -> AgentStep:
         """Perceive, map, plan; choose the next tick's octree level."""
@@ -66,6 +70,7 @@ class StereoDwaAgent:
             self.local_map.recenter(robot_xy)
         else:
             pyramid, record = self.perceiver.infer(frame, self.level)
+            self.perceived_at_s = odometry.time_s
             self.level = self.policy.next_level(pyramid, record.level, odometry.twist.v_mps, pose)
             t0 = time.perf_counter()
             observation = Observation.from_occupancy(pyramid, frame.world_T_cam, frame.camera, self.cfg.costmap)
@@ -77,7 +82,8 @@ class StereoDwaAgent:
         plan = self.global_planner.update(robot_xy, self.goal, self.global_map, odometry.time_s,
                                           check_costmaps=(self.local_map,))
         self.path = plan.path
-        local = self.dwa.plan(pose, odometry.twist, plan.path, self.goal, self.local_map, self.dt_s)
+        age_s = odometry.time_s - self.perceived_at_s if self.perceived_at_s is not None else math.inf
+        local = self.dwa.plan(pose, odometry.twist, plan.path, self.goal, self.local_map, self.dt_s, age_s)
         planner_ms = (time.perf_counter() - t1) * 1e3
         return AgentStep(twist=local.cmd, perception=record, mapping_ms=mapping_ms, planner_ms=planner_ms,
                          recovery=bool(local.recovery),

@@ -256,6 +256,14 @@ class EarlyExitConfig:
         if self.min_level > self.max_level:
             raise ValueError(f"min_level ({self.min_level}) exceeds max_level ({self.max_level})")
 
+    def longest_skip_ticks(self) -> int:
+        """The most perception ticks in a row the configured policy skips on purpose (0: it perceives every one).
+
+        `hysteresis` skips `skip_ticks_when_clear` ticks at a time, `motion` at most `max_skip_ticks` in a row
+        (simnav.perception.early_exit); the other policies never skip.
+        """
+        return {"hysteresis": self.skip_ticks_when_clear, "motion": self.max_skip_ticks}.get(self.policy, 0)
+
 
 @dataclass(frozen=True)
 class TrialConfig:
@@ -386,6 +394,10 @@ class DwaConfig:
     recovery_heading_tolerance_rad: float = spec(0.3, gt=0.0, le=3.2, doc="rotate-in-place ends this close")
     recovery_rotate_max_s: float = spec(5.0, gt=0.0, le=60.0, doc="longest rotate-in-place phase (s)")
     recovery_backup_dist_m: float = spec(0.2, ge=0.0, le=5.0, doc="how far the recovery backs up (m)")
+    max_perception_age_s: float | None = spec(None, gt=0.0, le=60.0,
+                                              doc="newest perception older than this (s): brake to a stop at the "
+                                                  "acceleration limits; None = the early-exit policy's longest "
+                                                  "planned skip + 1 s (simnav.planning.safety)")
 
     def __post_init__(self) -> None:
         if self.min_vel_x > self.max_vel_x:

@@ -17,6 +17,8 @@ One control tick, as base_local_planner's TrajectoryPlannerROS with `dwa: true` 
 A recovery runs when no rollout is admissible or the robot has made no progress for `stuck_timeout_s`: rotate in
 place toward the path, and if that does not free it, back up a little at `escape_vel`, like move_base's recovery
 behaviours. Every command respects the velocity limits and, from a state inside them, the acceleration limits.
+When the newest perception is older than `max_perception_age_s` the planner brakes to a stop at those limits
+instead (simnav.planning.safety).
 """
 
 from __future__ import annotations
@@ -205,7 +207,7 @@ class DwaResult:
         recovery: "" in normal operation, else the active recovery phase: "rotate" or "backup".
         goal_reached: whether the robot is within `xy_goal_tolerance_m` of the goal (it is braking to a stop).
         mode: "drive" (DWA sampling), "turn" (turning in place toward a path far off the heading; no samples),
-            "recovery" or "goal".
+            "recovery", "goal" or "stale" (perception too old: braking to a stop).
         samples: (N, 2) the (v, w) samples.
         sample_costs: (N,) their costs, inf for the inadmissible ones.
     """
@@ -234,9 +236,16 @@ class _Scored:
 class DwaPlanner:
     """The DWA local planner with its recovery behaviour; `plan` is called once per control tick."""
 
-    def __init__(self, cfg: DwaConfig) -> None:
-        """Create a planner in normal (not recovering) mode."""
+    def __init__(self, cfg: DwaConfig, max_perception_age_s: float = math.inf) -> None:
+        """Create a planner in normal (not recovering) mode.
+
+        Args:
+            cfg: limits and weights.
+            max_perception_age_s: `plan` brakes to a stop when told perception is older than this (s); the
+                agent passes `simnav.planning.safety.max_perception_age_s(cfg)`. Infinite: never.
+        """
         self.cfg = cfg
+        self.max_perception_age_s = max_perception_age_s
         self.reset()
 
     def reset(self) -> None:
@@ -262,7 +271,7 @@ class DwaPlanner:
     # ------------------------------------------------------------------ the tick
 
     def plan(self, pose: Pose2D, twist: Twist, path: np.ndarray | None, goal_xy: np.ndarray | tuple[float, float],
-             costmap: Costmap, dt_s: float) -> DwaResult:
+             costmap: Costmap, dt_s: float, perception_age_s: float = 0.0) -> DwaResult:
         """Choose the velocity command for the next control period.
 
         Args:
@@ -273,6 +282,9 @@ class DwaPlanner:
             goal_xy: (2,) goal position (m, world).
             costmap: local costmap in the same frame.
             dt_s: control period (s): the time the command will be held, which sizes the dynamic window.
+            perception_age_s: how old the newest perceived frame (the costmap's latest update) is (s); beyond
+                `max_perception_age_s` the command brakes toward a stop at the acceleration limits (mode
+                "stale"), leaving the recovery and progress state as it was.
 
         Returns:
             The command and diagnostics.
@@ -282,6 +294,8 @@ class DwaPlanner:
         cfg = self.cfg
         xy = np.array([pose.x_m, pose.y_m])
         p0 = np.array([pose.x_m, pose.y_m, pose.yaw_rad])
+        if perception_age_s > self.max_perception_age_s:
+            return DwaResult(self._toward(twist, 0.0, 0.0, dt_s), p0[None, :], math.inf, 0, 0, mode="stale")
         goal = np.asarray(goal_xy, dtype=np.float64)[:2]
         if np.hypot(*(goal - xy)) <= cfg.xy_goal_tolerance_m:
             self.reset()
@@ -408,11 +422,17 @@ class DwaPlanner:
     # ------------------------------------------------------------------ commands
 
     def _toward(self, twist: Twist, v: float, w: float, dt_s: float) -> Twist:
-        """Command (v, w) limited to the acceleration and velocity limits from the measured twist."""
+        """Command (v, w) limited to the acceleration and velocity limits from the measured twist.
+
+        From a measured twist beyond the velocity limits that one period cannot bring back inside, the velocity
+        limit wins: a command never leaves [escape_vel, max_vel_x] x [-max_vel_theta, max_vel_theta].
+        """
         cfg = self.cfg
         v_lo, v_hi = _window_1d(twist.v_mps, cfg.acc_lim_x * dt_s, cfg.escape_vel, cfg.max_vel_x)
         w_lo, w_hi = _window_1d(twist.w_radps, cfg.acc_lim_theta * dt_s, -cfg.max_vel_theta, cfg.max_vel_theta)
-        return Twist(float(min(max(v, v_lo), v_hi)), float(min(max(w, w_lo), w_hi)))
+        v = min(max(min(max(v, v_lo), v_hi), cfg.escape_vel), cfg.max_vel_x)
+        w = min(max(min(max(w, w_lo), w_hi), -cfg.max_vel_theta), cfg.max_vel_theta)
+        return Twist(float(v), float(w))
 
     # ------------------------------------------------------------------ progress and recovery
 

@@ -2,8 +2,6 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 from nav_helpers import drive, local_costmap, step_unicycle
 
 from simnav.config import DwaConfig, load_config
@@ -67,53 +65,7 @@ def test_rollout_is_an_exact_arc():
     assert np.allclose(traj[2, :, :2], [1.0, 2.0]) and traj[2, -1, 2] == pytest.approx(2.5)
 
 
-# ----------------------------------------------------------------------------------------- limits (property)
-
-
-@settings(max_examples=60, deadline=None, derandomize=True)
-@given(v=st.floats(-0.5, 0.5), w=st.floats(-1.57, 1.57), yaw=st.floats(-math.pi, math.pi),
-       gx=st.floats(-4.0, 4.0), gy=st.floats(-4.0, 4.0), acc=st.sampled_from([0.5, 2.5, 10.0]),
-       alpha=st.sampled_from([1.0, 3.2, 20.0]), dt=st.sampled_from([0.05, 0.1, 0.2]),
-       obstacle=st.booleans())
-def test_commands_never_exceed_velocity_or_acceleration_limits(v, w, yaw, gx, gy, acc, alpha, dt, obstacle):
-    cfg = DwaConfig(acc_lim_x=acc, acc_lim_theta=alpha, vx_samples=4, vtheta_samples=8)
-    cmap = local_costmap()
-    if obstacle:
-        wall(cmap, 0.6, -0.4, 0.4)
-    planner = DwaPlanner(cfg)
-    pose, twist = Pose2D(0.0, 0.0, yaw), Twist(v, w)
-    for _ in range(3):  # a few ticks, so recovery phases are covered too
-        res = planner.plan(pose, twist, None, (gx, gy), cmap, dt)
-        cmd = res.cmd
-        assert cfg.escape_vel - EPS <= cmd.v_mps <= cfg.max_vel_x + EPS
-        assert abs(cmd.w_radps) <= cfg.max_vel_theta + EPS
-        assert abs(cmd.v_mps - twist.v_mps) <= acc * dt + EPS
-        assert abs(cmd.w_radps - twist.w_radps) <= alpha * dt + EPS
-        pose, twist = step_unicycle(pose, twist, cmd, dt, acc, alpha)
-
-
-def test_measured_velocity_beyond_limits_is_brought_back_inside():
-    cfg = DwaConfig(acc_lim_x=0.5)
-    res = DwaPlanner(cfg).plan(Pose2D(0, 0, 0), Twist(1.5, 3.0), None, (3.0, 0.0), local_costmap(), DT)
-    assert res.cmd.v_mps <= cfg.max_vel_x + EPS and abs(res.cmd.w_radps) <= cfg.max_vel_theta + EPS
-
-
-def test_many_random_states_with_jackal_limits():
-    cfg = DwaConfig(max_vel_x=2.0, max_vel_theta=4.0, acc_lim_x=20.0, acc_lim_theta=25.0, vx_samples=6,
-                    vtheta_samples=10, escape_vel=-0.5)
-    rng = np.random.default_rng(7)
-    cmap = local_costmap()
-    wall(cmap, 1.0, -0.5, 0.5)
-    for _ in range(40):
-        v = rng.uniform(cfg.escape_vel, cfg.max_vel_x)
-        w = rng.uniform(-cfg.max_vel_theta, cfg.max_vel_theta)
-        twist = Twist(v, w)
-        res = DwaPlanner(cfg).plan(Pose2D(0, 0, rng.uniform(-3, 3)), twist, None, tuple(rng.uniform(-4, 4, 2)),
-                                   cmap, 0.05)
-        assert cfg.escape_vel - EPS <= res.cmd.v_mps <= cfg.max_vel_x + EPS
-        assert abs(res.cmd.w_radps) <= cfg.max_vel_theta + EPS
-        assert abs(res.cmd.v_mps - v) <= cfg.acc_lim_x * 0.05 + EPS
-        assert abs(res.cmd.w_radps - w) <= cfg.acc_lim_theta * 0.05 + EPS
+# Velocity and acceleration limits over random states and costmaps: test_safety_property.py.
 
 
 # ----------------------------------------------------------------------------------------- closed loop

@@ -122,6 +122,40 @@ def test_oracle_agent_reaches_an_open_goal(tmp_path, fast_config):
     assert m["time_to_goal_s"] < 15
 
 
+class PerceptionStops:
+    """An early-exit policy wrapper whose perception stops delivering after `after` ticks (a hung backend)."""
+
+    def __init__(self, policy, after: int):
+        self.policy, self.after, self.ticks = policy, after, 0
+
+    def reset(self) -> int:
+        self.ticks = 0
+        return self.policy.reset()
+
+    def next_level(self, pyramid, level, speed_mps=0.0, pose=None) -> int:
+        self.ticks += 1
+        return 0 if self.ticks >= self.after else self.policy.next_level(pyramid, level, speed_mps, pose)
+
+
+def test_the_robot_brakes_to_a_stop_once_perception_is_older_than_the_stated_age(tmp_path, fast_config):
+    from simnav.trials.agent import load_agent
+
+    cfg = fast_config("perception.backend=oracle", "trial.latency=none", "trial.timeout_s=4",
+                      "dwa.max_perception_age_s=0.5")
+    agent = load_agent(cfg.trial.agent, cfg)
+    agent.policy = PerceptionStops(agent.policy, after=10)  # ticks 0..9 perceived (t = 0.0 .. 0.9 s)
+    run_trial(open_world(goal_x_m=3.5), cfg, tmp_path / "t", agent=agent)
+    rows = [{k: float(v) for k, v in r.items() if k in ("time_s", "cmd_v_mps", "cmd_w_radps", "meas_v_mps", "x_m",
+                                                       "level")} for r in read_steps(tmp_path / "t" / "steps.csv")]
+    assert [r["level"] > 0 for r in rows[:11]] == [True] * 10 + [False]
+    # Within the age (0.9 s + 0.5 s) the planner drives on the map; past it, it commands a stop at once (the
+    # acceleration limit allows it in one tick) and the robot stands still.
+    assert max(r["cmd_v_mps"] for r in rows if 0.9 < r["time_s"] <= 1.4 + 1e-9) > 0.2
+    stale = [r for r in rows if r["time_s"] > 1.4 + 1e-9]
+    assert stale and all(r["cmd_v_mps"] == 0.0 and r["cmd_w_radps"] == 0.0 for r in stale)
+    assert abs(stale[-1]["meas_v_mps"]) < 0.02 and stale[-1]["x_m"] - stale[len(stale) // 2]["x_m"] < 0.01
+
+
 @pytest.mark.parametrize("override, error", [
     ("perception.backend=lidar", ConfigError),
     ("early_exit.policy=random", ConfigError),
