@@ -180,18 +180,19 @@ def cmd_train(args: argparse.Namespace) -> int:
     """Train (or resume, or export) StereoVoxelNet on a dataset."""
     import shlex
 
+    if args.export_from and not args.export:
+        raise UsageError("--export-from CKPT needs --export PATH (the weights-only file to write)")
+    if not args.export_from and (not args.data or not args.out):
+        raise UsageError("simnav train needs --data DIR and --out DIR (or --export-from CKPT --export PATH)")
+    if not args.export_from:
+        check_output_dir(args.out)  # before torch is imported: a bad --out is refused at once
     from simnav.training import export_weights, load_training_config, load_training_state, train
     from simnav.training.config import config_from_dict
 
     if args.export_from:
-        if not args.export:
-            raise UsageError("--export-from CKPT needs --export PATH (the weights-only file to write)")
         report = export_weights(args.export_from, args.export)
         print(f"wrote {report.path} ({report.size_bytes / 1e6:.1f} MB, step {report.step}, epoch {report.epoch})")
         return 0
-    if not args.data or not args.out:
-        raise UsageError("simnav train needs --data DIR and --out DIR (or --export-from CKPT --export PATH)")
-    check_output_dir(args.out)
     base = config_from_dict(load_training_state(args.resume)["training_config"]) if args.resume else None
     overrides = list(args.overrides)
     if args.epochs is not None:
@@ -217,12 +218,12 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def cmd_eval(args: argparse.Namespace) -> int:
     """Compare SGBM and the network (dense, sparse) on a dataset split; write results.md and results.json."""
-    from simnav.training.evaluate import evaluate
-
     cfg = resolve_config(args)
     check_output_dir(args.out)
     if args.num is not None and args.num < 1:
         raise UsageError(f"--num {args.num}: evaluate at least one frame (leave --num out for the whole split)")
+    from simnav.training.evaluate import evaluate  # after the checks: torch takes seconds to import
+
     report = evaluate(args.data, args.out, split=args.split, checkpoint=args.checkpoint, num=args.num,
                       skip_bad=args.skip_bad, sgbm=cfg.perception.sgbm, threads=cfg.perception.threads,
                       allow_incomplete=args.allow_incomplete, progress=not args.no_progress)

@@ -1,4 +1,5 @@
-"""The command line: real renders, and one clear line with exit code 2 for every kind of bad input."""
+"""The command line: real renders, and one clear line with exit code 2 for bad render input (the catalogue of bad
+inputs across commands, run as subprocesses, is test_bad_inputs.py)."""
 
 from pathlib import Path
 
@@ -63,7 +64,6 @@ def test_render_refuses_an_unknown_backend_before_rendering(tmp_path: Path, caps
     (["--set", "camera.fx_px=0"], "camera.fx_px"),
     (["--set", "camera.fx_px=-5"], "camera.fx_px"),
     (["--set", "camera.near_m=0"], "camera.near_m"),
-    (["--set", "camera.width_px=wide"], "camera.width_px"),
     (["--pose", "1.0"], "--pose"),
     (["--pose", "3.0,1.7,0"], "inside"),       # the big desk of the office stands there
     (["--pose", "100,100,0"], "outside"),
@@ -97,47 +97,3 @@ def test_trial_rejects_unknown_backend_before_running(tmp_path: Path, capsys):
     assert run(["trial", "--perception", "lidar", "--out", str(tmp_path / "t")]) == 2
     assert "perception.backend" in capsys.readouterr().err
     assert not (tmp_path / "t").exists()
-
-
-@pytest.mark.parametrize("command, fragment", [
-    (["render", "--world", "office", *SMALL], "is a file, not a folder"),
-    (["trial", "--world", "office", "--perception", "oracle", *SMALL], "is a file, not a folder"),
-    (["eval", "--data", "no_such_dataset"], "is a file, not a folder"),
-    (["train", "--data", "no_such_dataset", "--model", "tiny"], "is a file, not a folder"),
-    (["gen-data", "--config", "configs/data/tiny.yaml"], "is a file, not a folder"),
-    (["sweep", "configs/sweeps/tiny.yaml"], "is a file, not a folder"),
-])
-def test_an_output_path_that_is_a_file_is_one_line_before_any_work(tmp_path: Path, capsys, command, fragment):
-    taken = tmp_path / "taken"
-    taken.write_text("keep me")
-    assert run([*command, "--out", str(taken)]) == 2
-    err = capsys.readouterr().err.strip()
-    assert fragment in err and len(err.splitlines()) == 1 and "Traceback" not in err
-    assert taken.read_text() == "keep me" and sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
-
-
-@pytest.mark.parametrize("command, fragment", [
-    (["eval", "--data", "d", "--num", "0"], "--num 0"),
-    (["eval", "--data", "d", "--num", "-1"], "--num -1"),
-    (["sweep", "configs/sweeps/tiny.yaml", "--workers", "0"], "--workers 0"),
-    (["gen-data", "--config", "configs/data/tiny.yaml", "--workers", "-1"], "--workers -1"),
-])
-def test_nonsense_counts_are_refused_in_one_line(tmp_path: Path, capsys, command, fragment):
-    assert run([*command, "--out", str(tmp_path / "out")]) == 2
-    err = capsys.readouterr().err.strip()
-    assert fragment in err and len(err.splitlines()) == 1 and "Traceback" not in err
-    assert list(tmp_path.iterdir()) == []
-
-
-@pytest.mark.parametrize("name, content", [
-    ("scene.yaml", "start: [0, 0, 0]\ngoal: [3, 0]  # d\xe9part\n"),
-    ("world.json", '{"name": "caf\xe9"}'),
-])
-def test_world_files_that_are_not_utf8_are_one_line(tmp_path: Path, capsys, name, content):
-    path = tmp_path / name
-    path.write_bytes(content.encode("latin-1"))
-    out = tmp_path / "out"
-    assert run(["render", "--world", str(path), "--out", str(out), *SMALL]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "not UTF-8" in err and len(err.splitlines()) == 1 and "Traceback" not in err
-    assert not out.exists()

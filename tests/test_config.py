@@ -136,18 +136,7 @@ def test_exponent_numbers_reach_the_config_from_overrides_and_files(tmp_path):
     assert (cfg.camera.near_m, cfg.camera.far_m) == (0.01, 15.0)
 
 
-def test_a_config_file_that_is_not_utf8_is_one_clear_error(tmp_path):
-    path = tmp_path / "latin1.yaml"
-    path.write_bytes("camera:\n  renderer: tiny  # caméra\n".encode("latin-1"))
-    with pytest.raises(ConfigError, match="not UTF-8 text; save it as UTF-8"):
-        load_config(files=[path])
-
-
-@pytest.mark.parametrize("override, fragment", [
-    ("camera.fx_px=1.0e-6", "fx_px 1e-06 px gives a 180.0 degree field of view"),
-    ("camera.fy_px=10", "fy_px 10 px gives a"),
-    ("occupancy.voxel_size_m=1.0e-9", "occupancy.voxel_size_m: must be >= 0.01"),
-])
-def test_physically_meaningless_values_are_refused(override, fragment):
-    with pytest.raises(ConfigError, match=fragment):
-        load_config(overrides=[override])
+def test_a_field_of_view_beyond_170_degrees_is_refused():
+    # fx_px=1e-6 and voxels of 1e-9 m through the CLI: test_bad_inputs.py
+    with pytest.raises(ConfigError, match="fy_px 10 px gives a"):
+        load_config(overrides=["camera.fy_px=10"])

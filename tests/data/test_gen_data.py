@@ -192,15 +192,6 @@ def test_refuses_a_folder_made_with_another_config(reference: Path, tmp_path: Pa
         generate_dataset(tiny_config(), other)
 
 
-def test_a_smaller_num_on_an_existing_dataset_is_refused(reference: Path, tmp_path: Path) -> None:
-    root = tmp_path / "ds"
-    shutil.copytree(reference, root)
-    before = digests(root)
-    with pytest.raises(DatasetError, match="already holds 8 samples, more than data.num_samples=5"):
-        generate_dataset(tiny_config("data.num_samples=5"), root)
-    assert digests(root) == before
-
-
 def test_cli_gen_data_and_verify(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     out = tmp_path / "cli"
     assert run(["gen-data", "--config", str(TINY), "--out", str(out), "--num", "2", "--no-progress"]) == 0

@@ -99,7 +99,7 @@ def test_the_default_network_on_another_camera_names_the_other_backends():
     assert "\n" not in str(err.value)
 
 
-@pytest.mark.parametrize("missing", ["model_config", "camera", "state_dict"])
+@pytest.mark.parametrize("missing", ["camera"])  # model_config, state_dict: test_bad_inputs.py
 def test_a_checkpoint_missing_an_entry_names_it(saved, tmp_path, missing):
     path = saved[0]
     payload = torch.load(path, weights_only=True)
@@ -110,7 +110,7 @@ def test_a_checkpoint_missing_an_entry_names_it(saved, tmp_path, missing):
         load_checkpoint(broken)
 
 
-@pytest.mark.parametrize("missing", ["training_config", "optimizer", "state_dict"])
+@pytest.mark.parametrize("missing", ["optimizer", "state_dict"])  # training_config: test_bad_inputs.py
 def test_a_training_checkpoint_missing_an_entry_names_it(tmp_path, missing):
     from simnav.training.state import FORMAT, load_initial_weights, load_training_state
 

@@ -209,14 +209,6 @@ def test_an_interrupted_trial_leaves_the_previous_run_in_its_folder_whole(tmp_pa
     assert json.loads((out / "metrics.json").read_text())["seed"] == 7
 
 
-def test_an_output_path_that_is_a_file_is_refused_before_the_trial(tmp_path, fast_config):
-    target = tmp_path / "taken"
-    target.write_text("not a folder")
-    with pytest.raises(ConfigError, match="is a file, not a folder"):
-        run_trial(open_world(), fast_config(), target, agent=ConstantAgent(Twist()))
-    assert target.read_text() == "not a folder"
-
-
 def test_a_lifted_network_drives_a_trial_with_early_exit(tmp_path, fast_config):
     import yaml
 

@@ -194,16 +194,11 @@ def test_resuming_into_trials_made_with_another_configuration_is_refused(tmp_pat
     assert not (tmp_path / "sweep.json").exists()  # refused before anything was written
 
 
-@pytest.mark.parametrize("name", ["../../x", "a/b", "..", "a\\b"])
-def test_a_sweep_name_that_is_a_path_is_refused_before_anything_is_written(tmp_path, capsys, name):
+@pytest.mark.parametrize("name", ["a/b", "..", "a\\b"])  # ../../x through the CLI: test_bad_inputs.py
+def test_a_sweep_name_that_is_a_path_is_refused(tmp_path, name):
     spec = yaml.safe_load(TINY.read_text())
     spec["name"] = name
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(spec))
     with pytest.raises(ConfigError, match="must be a plain folder name"):
         load_sweep(path)
-    out = tmp_path / "out"
-    assert cli.run(["sweep", str(path), "--out", str(out), "--no-progress"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "plain folder name" in err[0]
-    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["bad.yaml"]
