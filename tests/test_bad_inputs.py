@@ -2,7 +2,7 @@
 
 One parametrised case per catalogued bad input (issue 17), each a `python -m simnav` subprocess on tiny configs.
 Every case runs in a folder of its own (its working directory and output location); afterwards that folder
-holds exactly what it held before. The inputs several cases read (a 2-sample dataset, broken checkpoints) are
+holds exactly what it held before. The inputs several cases read (the tiny dataset, broken checkpoints) are
 made once and must be unchanged at the end. The selected cases run two at a time, when the module starts.
 """
 
@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -118,7 +119,7 @@ CASES: dict[str, Case] = {
                                      ("--workers -1",)),
     # A smaller --num on the existing (shared) dataset; the shared check sees it untouched.
     "gen-data-smaller-num": Case(("gen-data", "--config", str(TINY_DATA), "--out", "{shared}/ds", "--num", "1"),
-                                 ("already holds 2 samples, more than data.num_samples=1",)),
+                                 ("already holds 8 samples, more than data.num_samples=1",)),
     "sweep-name-is-a-path": Case(("sweep", "named.yaml", "--out", "{out}"), ("'../../x'", "plain folder name"),
                                  {"named.yaml": SWEEP_NAMED}),
     "garbage-obj-mesh": Case(("render", "--world", "mesh.yaml", *SMALL, "--out", "{out}"),
@@ -141,15 +142,13 @@ def simnav(argv: list[str], cwd: Path, pythonpath: str = "") -> subprocess.Compl
                           text=True, timeout=300)
 
 
-def make_shared(folder: Path) -> None:
-    """A 2-sample tiny dataset, and checkpoints with the right format tag and one entry missing."""
+def make_shared(folder: Path, dataset: Path) -> None:
+    """A copy of the tiny dataset, and checkpoints with the right format tag and one entry missing."""
     import torch
 
     from simnav.training.state import FORMAT
 
-    made = simnav(["gen-data", "--config", str(TINY_DATA), "--out", str(folder / "ds"), "--num", "2",
-                   "--no-progress"], folder)
-    assert made.returncode == 0, made.stderr
+    shutil.copytree(dataset, folder / "ds")
     weights = torch.load(LIFTED, weights_only=True)
     for key in ("model_config", "state_dict"):
         torch.save({k: v for k, v in weights.items() if k != key}, folder / f"no-{key}.pt")
@@ -187,14 +186,14 @@ def prepare(name: str, case: Case, root: Path, shared: Path) -> tuple[list[str] 
 
 
 @pytest.fixture(scope="module")
-def runs(request, tmp_path_factory):
+def runs(request, tmp_path_factory, tiny_dataset):
     """Run every selected case (two at a time): name -> (completed process, folder digest before, after)."""
     selected = {item.callspec.params["name"] for item in request.session.items
                 if item.module is request.module and hasattr(item, "callspec") and "name" in item.callspec.params}
     root = tmp_path_factory.mktemp("bad-inputs")
     shared = root / "shared"
     shared.mkdir()
-    make_shared(shared)
+    make_shared(shared, tiny_dataset)
     shared_before = digest(shared)
     jobs = {name: prepare(name, CASES[name], root, shared) for name in sorted(selected)}
     before = {name: digest(here) for name, (_, here, _) in jobs.items()}

@@ -34,11 +34,8 @@ def digests(root: Path) -> dict[str, str]:
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    root = tmp_path_factory.mktemp("ref") / "ds"
-    report = generate_dataset(tiny_config(), root, workers=1)
-    assert report.generated == 8 and report.num_samples == 8
-    return root
+def reference(tiny_dataset: Path) -> Path:
+    return tiny_dataset
 
 
 def test_tiny_dataset_verifies_and_reads_back(reference: Path) -> None:

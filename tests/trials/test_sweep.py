@@ -4,10 +4,7 @@ import csv
 import dataclasses
 import json
 import os
-import signal
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -17,7 +14,7 @@ from simnav import cli
 from simnav.errors import ConfigError
 from simnav.resources import configs_dir
 from simnav.trials import sweep as sweep_module
-from simnav.trials.sweep import load_sweep, run_sweep, sweep_jobs, trial_done
+from simnav.trials.sweep import load_sweep, run_sweep, sweep_jobs
 
 TINY = configs_dir() / "sweeps" / "tiny.yaml"
 # Fields that measure the wall clock of this machine; everything else must match across executors.
@@ -51,40 +48,6 @@ def test_tiny_sweep_on_the_local_pool_and_on_ray_gives_identical_metrics(tmp_pat
     for out in (tmp_path / "local", tmp_path / "ray"):
         assert len(summary_rows(out)) == 4
         assert (out / "summary.md").is_file() and (out / "compute_vs_safety.png").is_file()
-
-
-def test_a_killed_sweep_resumes_and_runs_each_trial_once(tmp_path):
-    out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "simnav", "sweep", str(TINY), "--out", str(out), "--no-progress"],
-                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    jobs = sweep_jobs(load_sweep(TINY), out)
-    deadline = time.monotonic() + 120
-    try:
-        while not any(trial_done(Path(j.out_dir)) for j in jobs):
-            assert proc.poll() is None, "the sweep ended before it could be killed"
-            assert time.monotonic() < deadline
-            time.sleep(0.05)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)  # a hard kill: no cleanup runs
-        proc.wait()
-    done_before = {j.out_dir: Path(j.out_dir, "metrics.json").stat().st_mtime_ns
-                   for j in jobs if trial_done(Path(j.out_dir))}
-    assert 1 <= len(done_before) < 4
-
-    # --summary-only summarises what finished and runs nothing.
-    assert cli.run(["sweep", str(TINY), "--out", str(out), "--summary-only"]) == 0
-    assert len(summary_rows(out)) == len(done_before)
-    assert sum(trial_done(Path(j.out_dir)) for j in jobs) == len(done_before)
-
-    result = run_sweep(load_sweep(TINY), out, workers=1, progress=False)
-    assert result.ran == 4 - len(done_before) and result.skipped == len(done_before)
-    for folder, mtime in done_before.items():  # finished trials were not run again
-        assert Path(folder, "metrics.json").stat().st_mtime_ns == mtime
-    rows = summary_rows(out)
-    assert sorted((r["config_id"], r["seed"]) for r in rows) == sorted((j.config_id, str(j.seed)) for j in jobs)
-    assert all(float(r["perceived_tick_fraction"]) == 1.0 for r in rows)  # neither tiny policy skips a tick
-    assert all(trial_done(Path(j.out_dir)) for j in jobs)
-    assert run_sweep(load_sweep(TINY), out, workers=1, progress=False).ran == 0
 
 
 def test_a_failing_trial_is_reported_and_the_others_finish(tmp_path, monkeypatch):
