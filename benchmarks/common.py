@@ -31,6 +31,15 @@ def machine() -> str:
     return f"{system}, {cpu}, {os.cpu_count()} CPUs, Python {platform.python_version()}{torch_version}"
 
 
+def load() -> str:
+    """The load average over 1, 5 and 15 minutes against the CPU count (other jobs slow every figure)."""
+    try:
+        one, five, fifteen = os.getloadavg()
+    except OSError:
+        return "load average unavailable"
+    return f"load average {one:.2f} / {five:.2f} / {fifteen:.2f} (1 / 5 / 15 min) on {os.cpu_count()} CPUs"
+
+
 def median_ms(samples_s: Sequence[float]) -> float:
     """Median of timings given in seconds, in milliseconds."""
     return statistics.median(samples_s) * 1e3

@@ -69,9 +69,12 @@ def connect(renderer: str = "tiny", gravity_mps2: float = 9.81, physics_rate_hz:
             _load_egl(client)
         p.setGravity(0.0, 0.0, -gravity_mps2, physicsClientId=client)
         # Pyramid (two-direction) friction: with the cone model the skid-steer robot's yaw rate depends on its
-        # heading in the world and stalls near multiples of 90 degrees.
+        # heading in the world and stalls near multiples of 90 degrees. No file caching: pybullet keeps every OBJ
+        # it parsed, by file name, for the life of the process (disconnect does not free it), and each world
+        # writes its meshes under a fresh temporary name, so the cache never hits and only grows (benchmarks/soak.py).
         p.setPhysicsEngineParameter(fixedTimeStep=1.0 / physics_rate_hz, numSolverIterations=solver_iterations,
-                                    numSubSteps=0, enableConeFriction=0, physicsClientId=client)
+                                    numSubSteps=0, enableConeFriction=0, enableFileCaching=0,
+                                    physicsClientId=client)
     except BaseException:
         p.disconnect(physicsClientId=client)
         raise
