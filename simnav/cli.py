@@ -241,7 +241,8 @@ def build_parser() -> argparse.ArgumentParser:
     render = sub.add_parser("render", help="render a world from the robot's camera: images, depth, occupancy")
     render.add_argument("--world", default="office",
                         help="world source: a name under worlds/, a YAML path, barn:N, random:KIND:SEED")
-    render.add_argument("--out", required=True, help="output folder")
+    render.add_argument("--out", required=True,
+                        help="output folder: new, or one an earlier render wrote (replaced whole when done)")
     render.add_argument("--pose", default=None, help="robot pose x,y[,yaw] in the world frame (default: start)")
     render.add_argument("--perception", action="append", default=[],
                         help="also run this backend (oracle | sgbm | stereovoxelnet) on the frame and show what it "
@@ -326,7 +327,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--checkpoint", default=None,
                     help="weights-only checkpoint (default: the shipped checkpoint of the default perception.model)")
     ev.add_argument("--num", type=int, default=None, help="frames, spread evenly over the split (default: all)")
-    ev.add_argument("--out", required=True, help="folder for results.md and results.json")
+    ev.add_argument("--out", required=True,
+                    help="folder for results.md and results.json: new, or an earlier eval's (replaced whole when done)")
     ev.add_argument("--skip-bad", action="store_true", help="skip (and list) missing or corrupted samples")
     ev.add_argument("--allow-incomplete", action="store_true", help="read a dataset still being generated")
     ev.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -9,6 +9,7 @@ made once and must be unchanged at the end. The selected cases run two at a time
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shutil
 import subprocess
@@ -70,6 +71,11 @@ COMMANDS = {
 CASES: dict[str, Case] = {
     **{f"{name}-out-is-a-file": out_is_a_file(cmd) for name, cmd in COMMANDS.items()},
     **{f"{name}-out-is-read-only": out_is_read_only(cmd) for name, cmd in COMMANDS.items()},
+    # A run replaces its folder whole, so a folder holding anything else is refused (not emptied).
+    "render-out-holds-other-files": Case(("render", *SMALL, "--out", "{out}"), ("notes.txt", "a render does not write"),
+                                         {"out/notes.txt": b"mine", "out/left.png": b"an earlier render's"}),
+    "eval-out-holds-other-files": Case((*COMMANDS["eval"], "--out", "{out}"),
+                                       ("notes.txt", "an evaluation does not write"), {"out/notes.txt": b"mine"}),
     # Text files that are not UTF-8, each where its command reads it.
     "config-yaml-not-utf8": Case(("render", *SMALL, "--config", "c.yaml", "--out", "{out}"),
                                  ("c.yaml", "not UTF-8"), {"c.yaml": b"camera:\n  width_px: 160\n" + NOT_UTF8}),
@@ -120,6 +126,8 @@ CASES: dict[str, Case] = {
     # A smaller --num on the existing (shared) dataset; the shared check sees it untouched.
     "gen-data-smaller-num": Case(("gen-data", "--config", str(TINY_DATA), "--out", "{shared}/ds", "--num", "1"),
                                  ("already holds 8 samples, more than data.num_samples=1",)),
+    "eval-incomplete-dataset": Case((*COMMANDS["eval"][:1], "--data", "{shared}/incomplete", "--out", "{out}"),
+                                    ("incomplete dataset", "--allow-incomplete")),
     "sweep-name-is-a-path": Case(("sweep", "named.yaml", "--out", "{out}"), ("'../../x'", "plain folder name"),
                                  {"named.yaml": SWEEP_NAMED}),
     "garbage-obj-mesh": Case(("render", "--world", "mesh.yaml", *SMALL, "--out", "{out}"),
@@ -143,12 +151,17 @@ def simnav(argv: list[str], cwd: Path, pythonpath: str = "") -> subprocess.Compl
 
 
 def make_shared(folder: Path, dataset: Path) -> None:
-    """A copy of the tiny dataset, and checkpoints with the right format tag and one entry missing."""
+    """Copies of the tiny dataset (one marked incomplete), and checkpoints with the right format tag and one entry
+    missing."""
     import torch
 
     from simnav.training.state import FORMAT
 
     shutil.copytree(dataset, folder / "ds")
+    # A dataset whose generation was interrupted: dataset.json says so (gen-data writes it complete last).
+    shutil.copytree(dataset, folder / "incomplete")
+    info = json.loads((folder / "incomplete" / "dataset.json").read_text())
+    (folder / "incomplete" / "dataset.json").write_text(json.dumps({**info, "complete": False}))
     weights = torch.load(LIFTED, weights_only=True)
     for key in ("model_config", "state_dict"):
         torch.save({k: v for k, v in weights.items() if k != key}, folder / f"no-{key}.pt")
