@@ -121,14 +121,14 @@ def test_trials_side_by_side_get_their_share_of_the_cores_unless_the_sweep_sets_
 class InlinePoolContext:
     """A stand-in for multiprocessing's spawn context whose pool runs jobs in this process."""
 
-    def Pool(self, processes, maxtasksperchild):  # noqa: N802 - the multiprocessing API's name
+    def Pool(self, processes, initializer=None, maxtasksperchild=None):  # noqa: N802 - the multiprocessing API's name
         return self
 
-    def __enter__(self):
-        return self
+    def terminate(self):
+        pass
 
-    def __exit__(self, *exc):
-        return False
+    def join(self):
+        pass
 
     def imap_unordered(self, fn, jobs):
         return (dict(fn(job), config_id=job.config_id, world=job.world, seed=job.seed) for job in jobs)
