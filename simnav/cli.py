@@ -181,22 +181,23 @@ def cmd_train(args: argparse.Namespace) -> int:
     """Train (or resume, or export) StereoVoxelNet on a dataset."""
     import shlex
 
-    from simnav.training import export_weights, load_training_config, load_training_state, train
-    from simnav.training.config import config_from_dict
-
+    if args.export_from and not args.export:
+        raise UsageError("--export-from CKPT needs --export PATH (the weights-only file to write)")
+    if not args.export_from and (not args.data or not args.out):
+        raise UsageError("simnav train needs --data DIR and --out DIR (or --export-from CKPT --export PATH)")
     if args.decision_threshold is not None and not 0.0 < args.decision_threshold < 1.0:
         raise UsageError(f"--decision-threshold must be a probability in (0, 1), got {args.decision_threshold}")
     if args.decision_threshold is not None and not args.export:
         raise UsageError("--decision-threshold applies to the exported weights: give --export PATH too")
+    if not args.export_from:
+        check_output_dir(args.out)  # before torch is imported: a bad --out is refused at once
+    from simnav.training import export_weights, load_training_config, load_training_state, train
+    from simnav.training.config import config_from_dict
+
     if args.export_from:
-        if not args.export:
-            raise UsageError("--export-from CKPT needs --export PATH (the weights-only file to write)")
         report = export_weights(args.export_from, args.export, decision_threshold=args.decision_threshold)
         print(f"wrote {report.path} ({report.size_bytes / 1e6:.1f} MB, step {report.step}, epoch {report.epoch})")
         return 0
-    if not args.data or not args.out:
-        raise UsageError("simnav train needs --data DIR and --out DIR (or --export-from CKPT --export PATH)")
-    check_output_dir(args.out)
     base = config_from_dict(load_training_state(args.resume)["training_config"]) if args.resume else None
     overrides = list(args.overrides)
     if args.epochs is not None:
@@ -222,12 +223,12 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def cmd_eval(args: argparse.Namespace) -> int:
     """Compare SGBM and the network (dense, sparse) on a dataset split; write results.md and results.json."""
-    from simnav.training.evaluate import evaluate
-
     cfg = resolve_config(args)
     check_output_dir(args.out)
     if args.num is not None and args.num < 1:
         raise UsageError(f"--num {args.num}: evaluate at least one frame (leave --num out for the whole split)")
+    from simnav.training.evaluate import evaluate  # after the checks: torch takes seconds to import
+
     report = evaluate(args.data, args.out, split=args.split, checkpoint=args.checkpoint, num=args.num,
                       skip_bad=args.skip_bad, sgbm=cfg.perception.sgbm, threads=cfg.perception.threads,
                       allow_incomplete=args.allow_incomplete, progress=not args.no_progress)
@@ -245,7 +246,8 @@ def build_parser() -> argparse.ArgumentParser:
     render = sub.add_parser("render", help="render a world from the robot's camera: images, depth, occupancy")
     render.add_argument("--world", default="office",
                         help="world source: a name under worlds/, a YAML path, barn:N, random:KIND:SEED")
-    render.add_argument("--out", required=True, help="output folder")
+    render.add_argument("--out", required=True,
+                        help="output folder: new, or one an earlier render wrote (replaced whole when done)")
     render.add_argument("--pose", default=None, help="robot pose x,y[,yaw] in the world frame (default: start)")
     render.add_argument("--perception", action="append", default=[],
                         help="also run this backend (oracle | sgbm | stereovoxelnet) on the frame and show what it "
@@ -333,7 +335,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--checkpoint", default=None,
                     help="weights-only checkpoint (default: the shipped checkpoint of the default perception.model)")
     ev.add_argument("--num", type=int, default=None, help="frames, spread evenly over the split (default: all)")
-    ev.add_argument("--out", required=True, help="folder for results.md and results.json")
+    ev.add_argument("--out", required=True,
+                    help="folder for results.md and results.json: new, or an earlier eval's (replaced whole when done)")
     ev.add_argument("--skip-bad", action="store_true", help="skip (and list) missing or corrupted samples")
     ev.add_argument("--allow-incomplete", action="store_true", help="read a dataset still being generated")
     ev.add_argument("--no-progress", action="store_true", help="no progress bar")

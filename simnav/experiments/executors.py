@@ -13,6 +13,7 @@ from collections.abc import Callable, Iterator, Sequence
 from typing import Any, Protocol, TypeVar
 
 from simnav.errors import ConfigError
+from simnav.processes import quiet_pool
 
 J = TypeVar("J")
 
@@ -53,7 +54,7 @@ class LocalExecutor:
             return
         context = multiprocessing.get_context("spawn")
         # One task per process: every trial gets a clean interpreter and pybullet client.
-        with context.Pool(processes=self.workers, maxtasksperchild=1) as pool:
+        with quiet_pool(context, self.workers, maxtasksperchild=1) as pool:
             yield from pool.imap_unordered(fn, jobs)
 
     def close(self) -> None:

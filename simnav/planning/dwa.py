@@ -17,7 +17,8 @@ One control tick, as base_local_planner's TrajectoryPlannerROS with `dwa: true` 
    planning is deterministic).
 A recovery (simnav.planning.recovery) runs when no rollout is admissible or the robot has made no progress for
 `stuck_timeout_s`. Every command respects the planner's velocity limits and, from a state inside them, the robot's
-acceleration limits (`robot.max_acc_mps2`, `robot.max_alpha_radps2`).
+acceleration limits (`robot.max_acc_mps2`, `robot.max_alpha_radps2`). When the newest perception is older than
+`max_perception_age_s` the planner brakes to a stop at those limits instead (simnav.planning.safety).
 """
 
 from __future__ import annotations
@@ -203,7 +204,7 @@ class DwaResult:
         recovery: "" in normal operation, else the active recovery phase: "rotate" or "backup".
         goal_reached: whether the robot is within `xy_goal_tolerance_m` of the goal (it is braking to a stop).
         mode: "drive" (DWA sampling), "turn" (turning in place toward a path far off the heading; no samples),
-            "recovery" or "goal".
+            "recovery", "goal" or "stale" (perception too old: braking to a stop).
         samples: (N, 2) the (v, w) samples.
         sample_costs: (N,) their costs, inf for the inadmissible ones.
     """
@@ -232,14 +233,17 @@ class _Scored:
 class DwaPlanner:
     """The DWA local planner with its recovery behaviour; `plan` is called once per control tick."""
 
-    def __init__(self, cfg: DwaConfig, robot: RobotConfig) -> None:
+    def __init__(self, cfg: DwaConfig, robot: RobotConfig, max_perception_age_s: float = math.inf) -> None:
         """A planner in normal (not recovering) mode.
 
         Args:
             cfg: the planner's settings.
             robot: the robot it drives; its acceleration limits size the dynamic window.
+            max_perception_age_s: `plan` brakes to a stop when told perception is older than this (s); the
+                agent passes `simnav.planning.safety.max_perception_age_s(cfg)`. Infinite: never.
         """
         self.cfg = cfg
+        self.max_perception_age_s = max_perception_age_s
         self.limits = DriveLimits.of(cfg, robot)
         self.recovery = Recovery(cfg, self.limits, self._unknown_cost)
         self.reset()
@@ -266,7 +270,7 @@ class DwaPlanner:
     # ------------------------------------------------------------------ the tick
 
     def plan(self, pose: Pose2D, twist: Twist, path: np.ndarray | None, goal_xy: np.ndarray | tuple[float, float],
-             costmap: Costmap, dt_s: float) -> DwaResult:
+             costmap: Costmap, dt_s: float, perception_age_s: float = 0.0) -> DwaResult:
         """Choose the velocity command for the next control period.
 
         Args:
@@ -277,6 +281,9 @@ class DwaPlanner:
             goal_xy: (2,) goal position (m, world).
             costmap: local costmap in the same frame.
             dt_s: control period (s): the time the command will be held, which sizes the dynamic window.
+            perception_age_s: how old the newest perceived frame (the costmap's latest update) is (s); beyond
+                `max_perception_age_s` the command brakes toward a stop at the acceleration limits (mode
+                "stale"), leaving the recovery and progress state as it was.
 
         Returns:
             The command and diagnostics.
@@ -286,6 +293,8 @@ class DwaPlanner:
         cfg, limits = self.cfg, self.limits
         xy = np.array([pose.x_m, pose.y_m])
         p0 = np.array([pose.x_m, pose.y_m, pose.yaw_rad])
+        if perception_age_s > self.max_perception_age_s:
+            return DwaResult(limits.toward(twist, 0.0, 0.0, dt_s), p0[None, :], math.inf, 0, 0, mode="stale")
         goal = np.asarray(goal_xy, dtype=np.float64)[:2]
         if np.hypot(*(goal - xy)) <= cfg.xy_goal_tolerance_m:
             self.reset()

@@ -68,10 +68,16 @@ class DriveLimits:
                    robot.max_alpha_radps2, brake)
 
     def toward(self, twist: Twist, v: float, w: float, dt_s: float) -> Twist:
-        """Command (v, w) limited to the acceleration and velocity limits from the measured `twist` over `dt_s`."""
+        """Command (v, w) limited to the acceleration and velocity limits from the measured `twist` over `dt_s`.
+
+        From a measured twist beyond the velocity limits that one period cannot bring back inside, the velocity
+        limit wins: a command never leaves [escape_v_mps, max_v_mps] x [-max_w_radps, max_w_radps].
+        """
         v_lo, v_hi = window_1d(twist.v_mps, self.acc_mps2 * dt_s, self.escape_v_mps, self.max_v_mps)
         w_lo, w_hi = window_1d(twist.w_radps, self.alpha_radps2 * dt_s, -self.max_w_radps, self.max_w_radps)
-        return Twist(float(min(max(v, v_lo), v_hi)), float(min(max(w, w_lo), w_hi)))
+        v = min(max(min(max(v, v_lo), v_hi), self.escape_v_mps), self.max_v_mps)
+        w = min(max(min(max(w, w_lo), w_hi), -self.max_w_radps), self.max_w_radps)
+        return Twist(float(v), float(w))
 
 
 def target_heading(p0: np.ndarray, waypoints: np.ndarray, goal: np.ndarray, distance_m: float) -> float:

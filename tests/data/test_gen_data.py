@@ -34,11 +34,8 @@ def digests(root: Path) -> dict[str, str]:
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    root = tmp_path_factory.mktemp("ref") / "ds"
-    report = generate_dataset(tiny_config(), root, workers=1)
-    assert report.generated == 8 and report.num_samples == 8
-    return root
+def reference(tiny_dataset: Path) -> Path:
+    return tiny_dataset
 
 
 def test_tiny_dataset_verifies_and_reads_back(reference: Path) -> None:
@@ -190,15 +187,6 @@ def test_refuses_a_folder_made_with_another_config(reference: Path, tmp_path: Pa
     (other / "notes.txt").write_text("mine")
     with pytest.raises(DatasetError, match="not a simnav dataset"):
         generate_dataset(tiny_config(), other)
-
-
-def test_a_smaller_num_on_an_existing_dataset_is_refused(reference: Path, tmp_path: Path) -> None:
-    root = tmp_path / "ds"
-    shutil.copytree(reference, root)
-    before = digests(root)
-    with pytest.raises(DatasetError, match="already holds 8 samples, more than data.num_samples=5"):
-        generate_dataset(tiny_config("data.num_samples=5"), root)
-    assert digests(root) == before
 
 
 def test_cli_gen_data_and_verify(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

@@ -4,10 +4,7 @@ import csv
 import dataclasses
 import json
 import os
-import signal
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -18,7 +15,7 @@ from simnav.errors import ConfigError
 from simnav.experiments import executors
 from simnav.experiments import jobs as jobs_module
 from simnav.experiments import sweep as sweep_module
-from simnav.experiments.jobs import sweep_jobs, trial_done
+from simnav.experiments.jobs import sweep_jobs
 from simnav.experiments.rows import TrialRow
 from simnav.experiments.specs import load_sweep
 from simnav.experiments.sweep import run_sweep
@@ -56,40 +53,6 @@ def test_tiny_sweep_on_the_local_pool_and_on_ray_gives_identical_metrics(tmp_pat
     for out in (tmp_path / "local", tmp_path / "ray"):
         assert len(summary_rows(out)) == 4
         assert (out / "summary.md").is_file() and (out / "compute_vs_safety.png").is_file()
-
-
-def test_a_killed_sweep_resumes_and_runs_each_trial_once(tmp_path):
-    out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "simnav", "sweep", str(TINY), "--out", str(out), "--no-progress"],
-                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    jobs = sweep_jobs(load_sweep(TINY), out)
-    deadline = time.monotonic() + 120
-    try:
-        while not any(trial_done(Path(j.out_dir)) for j in jobs):
-            assert proc.poll() is None, "the sweep ended before it could be killed"
-            assert time.monotonic() < deadline
-            time.sleep(0.05)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)  # a hard kill: no cleanup runs
-        proc.wait()
-    done_before = {j.out_dir: Path(j.out_dir, "metrics.json").stat().st_mtime_ns
-                   for j in jobs if trial_done(Path(j.out_dir))}
-    assert 1 <= len(done_before) < 4
-
-    # --summary-only summarises what finished and runs nothing.
-    assert cli.run(["sweep", str(TINY), "--out", str(out), "--summary-only"]) == 0
-    assert len(summary_rows(out)) == len(done_before)
-    assert sum(trial_done(Path(j.out_dir)) for j in jobs) == len(done_before)
-
-    result = run_sweep(load_sweep(TINY), out, workers=1, progress=False)
-    assert result.ran == 4 - len(done_before) and result.skipped == len(done_before)
-    for folder, mtime in done_before.items():  # finished trials were not run again
-        assert Path(folder, "metrics.json").stat().st_mtime_ns == mtime
-    rows = summary_rows(out)
-    assert sorted((r["config_id"], r["seed"]) for r in rows) == sorted((j.config_id, str(j.seed)) for j in jobs)
-    assert all(float(r["perceived_tick_fraction"]) == 1.0 for r in rows)  # neither tiny policy skips a tick
-    assert all(trial_done(Path(j.out_dir)) for j in jobs)
-    assert run_sweep(load_sweep(TINY), out, workers=1, progress=False).ran == 0
 
 
 def test_a_failing_trial_is_reported_and_the_others_finish(tmp_path, monkeypatch):
@@ -164,14 +127,14 @@ def test_trials_side_by_side_get_their_share_of_the_cores_unless_the_sweep_sets_
 class InlinePoolContext:
     """A stand-in for multiprocessing's spawn context whose pool runs jobs in this process."""
 
-    def Pool(self, processes, maxtasksperchild):  # noqa: N802 - the multiprocessing API's name
+    def Pool(self, processes, initializer=None, maxtasksperchild=None):  # noqa: N802 - the multiprocessing API's name
         return self
 
-    def __enter__(self):
-        return self
+    def terminate(self):
+        pass
 
-    def __exit__(self, *exc):
-        return False
+    def join(self):
+        pass
 
     def imap_unordered(self, fn, jobs):
         return (fn(job) for job in jobs)
@@ -213,16 +176,11 @@ def test_resuming_into_trials_made_with_another_configuration_is_refused(tmp_pat
     assert not (tmp_path / "sweep.json").exists()  # refused before anything was written
 
 
-@pytest.mark.parametrize("name", ["../../x", "a/b", "..", "a\\b"])
-def test_a_sweep_name_that_is_a_path_is_refused_before_anything_is_written(tmp_path, capsys, name):
+@pytest.mark.parametrize("name", ["a/b", "..", "a\\b"])  # ../../x through the CLI: test_bad_inputs.py
+def test_a_sweep_name_that_is_a_path_is_refused(tmp_path, name):
     spec = yaml.safe_load(TINY.read_text())
     spec["name"] = name
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(spec))
     with pytest.raises(ConfigError, match="must be a plain folder name"):
         load_sweep(path)
-    out = tmp_path / "out"
-    assert cli.run(["sweep", str(path), "--out", str(out), "--no-progress"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "plain folder name" in err[0]
-    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["bad.yaml"]

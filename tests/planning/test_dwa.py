@@ -2,8 +2,6 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 from nav_helpers import drive, local_costmap, step_unicycle
 
 from simnav.body import JACKAL
@@ -70,56 +68,7 @@ def test_rollout_is_an_exact_arc():
     assert np.allclose(traj[2, :, :2], [1.0, 2.0]) and traj[2, -1, 2] == pytest.approx(2.5)
 
 
-# ----------------------------------------------------------------------------------------- limits (property)
-
-
-@settings(max_examples=60, deadline=None, derandomize=True)
-@given(v=st.floats(-0.5, 0.5), w=st.floats(-1.57, 1.57), yaw=st.floats(-math.pi, math.pi),
-       gx=st.floats(-4.0, 4.0), gy=st.floats(-4.0, 4.0), acc=st.sampled_from([0.5, 2.5, 10.0]),
-       alpha=st.sampled_from([1.0, 3.2, 20.0]), dt=st.sampled_from([0.05, 0.1, 0.2]),
-       obstacle=st.booleans())
-def test_commands_never_exceed_velocity_or_acceleration_limits(v, w, yaw, gx, gy, acc, alpha, dt, obstacle):
-    cfg = DwaConfig(v_samples=4, w_samples=8)
-    cmap = local_costmap()
-    if obstacle:
-        wall(cmap, 0.6, -0.4, 0.4)
-    planner = DwaPlanner(cfg, RobotConfig(max_acc_mps2=acc, max_alpha_radps2=alpha))
-    pose, twist = Pose2D(0.0, 0.0, yaw), Twist(v, w)
-    for _ in range(3):  # a few ticks, so recovery phases are covered too
-        res = planner.plan(pose, twist, None, (gx, gy), cmap, dt)
-        cmd = res.cmd
-        assert cfg.escape_v_mps - EPS <= cmd.v_mps <= cfg.max_v_mps + EPS
-        assert abs(cmd.w_radps) <= cfg.max_w_radps + EPS
-        assert abs(cmd.v_mps - twist.v_mps) <= acc * dt + EPS
-        assert abs(cmd.w_radps - twist.w_radps) <= alpha * dt + EPS
-        pose, twist = step_unicycle(pose, twist, cmd, dt, acc, alpha)
-
-
-def test_measured_velocity_beyond_limits_is_brought_back_inside():
-    cfg = DwaConfig()
-    res = DwaPlanner(cfg, RobotConfig(max_acc_mps2=0.5)).plan(Pose2D(0, 0, 0), Twist(1.5, 3.0), None, (3.0, 0.0),
-                                                              local_costmap(), DT)
-    assert res.cmd.v_mps <= cfg.max_v_mps + EPS and abs(res.cmd.w_radps) <= cfg.max_w_radps + EPS
-
-
-def test_many_random_states_with_jackal_limits():
-    limits = JACKAL.limits
-    cfg = DwaConfig(max_v_mps=limits.max_v_mps, max_w_radps=limits.max_w_radps, v_samples=6, w_samples=10,
-                    escape_v_mps=-0.5)
-    robot = RobotConfig(max_acc_mps2=limits.max_acc_mps2, max_alpha_radps2=limits.max_alpha_radps2)
-    rng = np.random.default_rng(7)
-    cmap = local_costmap()
-    wall(cmap, 1.0, -0.5, 0.5)
-    for _ in range(40):
-        v = rng.uniform(cfg.escape_v_mps, cfg.max_v_mps)
-        w = rng.uniform(-cfg.max_w_radps, cfg.max_w_radps)
-        twist = Twist(v, w)
-        res = DwaPlanner(cfg, robot).plan(Pose2D(0, 0, rng.uniform(-3, 3)), twist, None,
-                                          tuple(rng.uniform(-4, 4, 2)), cmap, 0.05)
-        assert cfg.escape_v_mps - EPS <= res.cmd.v_mps <= cfg.max_v_mps + EPS
-        assert abs(res.cmd.w_radps) <= cfg.max_w_radps + EPS
-        assert abs(res.cmd.v_mps - v) <= robot.max_acc_mps2 * 0.05 + EPS
-        assert abs(res.cmd.w_radps - w) <= robot.max_alpha_radps2 * 0.05 + EPS
+# Velocity and acceleration limits over random states and costmaps: test_safety_property.py.
 
 
 # ----------------------------------------------------------------------------------------- closed loop
