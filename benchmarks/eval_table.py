@@ -1,0 +1,69 @@
+"""Checkpoints side by side on the same frames: per-level IoU and Chamfer distance from `simnav eval` outputs.
+
+Reads the `results.json` that `simnav eval` writes for each run, checks that the runs scored the same frames (their
+SGBM rows must be identical: same dataset, split and frames), and prints one markdown table: SGBM's IoU / CD
+per level, each run's sparse-decoder IoU / CD, and the last run's ratio to SGBM (the targets of the perception
+work are IoU at least 1.4x SGBM's and CD at most 0.5x).
+
+    python benchmarks/eval_table.py NAME=EVAL_DIR [NAME=EVAL_DIR ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from common import exit_code, markdown_table
+
+
+def main(argv: list[str] | None = None) -> int:
+    return exit_code(run, argv)
+
+
+def load_run(spec: str) -> tuple[str, dict]:
+    """`NAME=DIR` -> (NAME, the results.json of the eval in DIR)."""
+    name, sep, folder = spec.partition("=")
+    if not sep or not name or not folder:
+        raise ValueError(f"expected NAME=EVAL_DIR, got {spec!r}")
+    path = Path(folder) / "results.json"
+    if not path.is_file():
+        raise ValueError(f"{path} not found: run `simnav eval ... --out {folder}` first")
+    return name, json.loads(path.read_text(encoding="utf-8"))
+
+
+def run(argv: list[str] | None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="+", metavar="NAME=EVAL_DIR")
+    args = parser.parse_args(argv)
+    try:
+        runs = [load_run(spec) for spec in args.runs]
+    except ValueError as exc:
+        print(exc, file=sys.stderr)
+        return 2
+    first_name, first = runs[0]
+    sgbm = first["methods"]["sgbm"]["levels"]
+    for name, result in runs[1:]:
+        if result["methods"]["sgbm"]["levels"] != sgbm or result["frames"] != first["frames"]:
+            print(f"{name} scored other frames than {first_name} (their SGBM rows differ): compare evals of the "
+                  f"same dataset, split and --num", file=sys.stderr)
+            return 2
+    header = ["level", "SGBM IoU / CD", *(f"{name} IoU / CD" for name, _ in runs),
+              f"{runs[-1][0]} / SGBM: IoU, CD"]
+    rows = []
+    for li, s in enumerate(sgbm):
+        cells = [f"{r['methods']['network_sparse']['levels'][li]['iou']:.3f} / "
+                 f"{r['methods']['network_sparse']['levels'][li]['cd_m2']:.2f}" for _, r in runs]
+        last = runs[-1][1]["methods"]["network_sparse"]["levels"][li]
+        size = 8 * 2 ** (s["level"] - 1)
+        rows.append([f"{size}^3", f"{s['iou']:.3f} / {s['cd_m2']:.2f}", *cells,
+                     f"{last['iou'] / s['iou']:.2f}x, {last['cd_m2'] / s['cd_m2']:.2f}x"])
+    print(f"data: {first['dataset'].rsplit('/', 1)[-1]} ({first['split']}, {first['frames']} frames); sparse "
+          f"decoder; CD in m^2")
+    print(markdown_table(header, rows))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
