@@ -178,7 +178,7 @@ def test_trial_agent_may_name_a_user_agent_by_its_file(tmp_path):
     example = Path(__file__).resolve().parents[2] / "agents" / "straight_to_goal.py"
     cfg = load_config(overrides=FAST + [f"trial.agent={example}:build_agent", "trial.latency=none"])
     m = run_trial(open_world(), cfg, tmp_path / "t").metrics
-    assert m["outcome"] == "goal" and m["collisions"] == 0 and m["macs_per_tick"] == 0
+    assert m.outcome == "goal" and m.collisions == 0 and m.macs_per_tick == 0
 
 
 def test_goal_inside_an_obstacle_or_outside_the_world_is_refused(tmp_path, fast_config):
