@@ -23,6 +23,7 @@ import yaml
 
 from simnav.errors import ConfigError
 from simnav.io import atomic_write_bytes
+from simnav.plugins import is_plugin_spec
 from simnav.types import CameraModel
 from simnav.voxels import VoxelGridSpec
 
@@ -214,20 +215,46 @@ class SgbmConfig:
             raise ValueError(f"block_size must be odd, got {self.block_size}")
 
 
+#: The perception backends simnav ships (simnav.perception.factory builds them).
+BUILTIN_BACKENDS = ("oracle", "sgbm", "stereovoxelnet")
+
+
+class BackendChoices(tuple):
+    """The allowed values of `perception.backend`: the built-in names, and any plug-in spec.
+
+    A tuple, so the loader's `choices` check and its message (which lists the items) work unchanged; `in` also
+    accepts every `package.module:callable` and `path/to/file.py[:callable]` (simnav.plugins.is_plugin_spec).
+    """
+
+    def __contains__(self, value: object) -> bool:
+        return tuple.__contains__(self, value) or (isinstance(value, str) and is_plugin_spec(value))
+
+
 @dataclass(frozen=True)
 class PerceptionConfig:
-    """Which perception backend turns stereo pairs into occupancy, and its settings."""
+    """Which perception backend turns stereo pairs into occupancy, and its settings.
 
-    backend: str = spec("stereovoxelnet", choices=("oracle", "sgbm", "stereovoxelnet"),
+    `backend` is a built-in name or a plug-in: `package.module:callable` or `path/to/file.py[:callable]`
+    (default callable `build_perceiver`), called with the resolved SimnavConfig; it returns a Perceiver
+    (simnav.perception.base, docs/perception-plugins.md). A plug-in reads its own settings from `options`.
+    """
+
+    backend: str = spec("stereovoxelnet",
+                        choices=BackendChoices((*BUILTIN_BACKENDS, "package.module:callable",
+                                                "path/to/file.py[:callable]")),
                         doc="stereovoxelnet: the shipped network (needs the default 448x256 camera); sgbm: the "
-                            "classical pipeline; oracle: the renderer's true depth")
-    checkpoint: str | None = spec(None, doc="StereoVoxelNet checkpoint path; None = the shipped one")
+                            "classical pipeline; oracle: the renderer's true depth; or a plug-in")
+    checkpoint: str | None = spec(None, doc="StereoVoxelNet checkpoint path (or a plug-in's, if it reads one); "
+                                            "None = the shipped one")
     model: str = spec("lifted", doc="StereoVoxelNet model preset (configs/models/NAME.yaml): the checkpoint must fit "
                                     "it; with no checkpoint given, the preset's shipped one runs (sim: the paper's "
                                     "architecture; lifted: simnav's geometric lifting)")
     threads: int = spec(2, ge=1, le=256, doc="threads of the backend (torch intra-op, OpenCV); a sweep with "
                         "several workers sets cores // workers unless its `set` or grid names this key")
     sgbm: SgbmConfig = field(default_factory=SgbmConfig)
+    options: dict[str, Any] = field(default_factory=dict, metadata={
+        "doc": "a plug-in backend's own settings, which it reads and checks itself, e.g. --set "
+               "perception.options.num_disparities=48; the built-in backends ignore them"})
 
 
 @dataclass(frozen=True)

@@ -23,3 +23,7 @@ class MissingExtraError(SimnavError):
 
 class ExecutorError(SimnavError):
     """An executor cannot run trials: e.g. a Ray cluster that cannot be reached."""
+
+
+class PluginError(SimnavError):
+    """A user's plug-in (e.g. a perception backend) failed or broke its protocol while running; names the plug-in."""

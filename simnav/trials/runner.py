@@ -17,7 +17,7 @@ from tqdm import tqdm
 from simnav.agents.base import Agent
 from simnav.agents.loading import load_agent
 from simnav.config import SimnavConfig, save_config
-from simnav.errors import PoseError
+from simnav.errors import PluginError, PoseError
 from simnav.io import atomic_write_bytes, check_output_dir, replaced_output_dir
 from simnav.sim.scene import check_pose_in_bounds, open_scene
 from simnav.sim.world_sources import resolve_world
@@ -52,7 +52,8 @@ def run_trial(world: str | WorldSpec, cfg: SimnavConfig, out_dir: Path | str, vi
 
     Bad input (unknown world, agent, backend or policy; a goal outside the world or inside an obstacle; rates
     that do not divide) raises before anything is written. Once running, an exception in the agent or the
-    simulator ends the trial as outcome `error`, with the logs so far kept.
+    simulator ends the trial as outcome `error`, with the logs so far kept; a perception plug-in that fails or
+    breaks its protocol (PluginError) is bad input instead: it raises, and the folder is left as it was.
 
     Args:
         world: world source or resolved spec; its start, goal, tolerance and timeout are used.
@@ -94,6 +95,8 @@ def _run_into(spec: WorldSpec, cfg: SimnavConfig, out_dir: Path, video: bool, ag
                   desc=f"trial {spec.name}", mininterval=1.0) as bar:
             try:
                 outcome = loop.run_agent(agent, lambda now: bar.update(max(0, int(now) - bar.n)))
+            except PluginError:
+                raise  # the user's plug-in is broken: one line for them to fix, not a trial outcome
             except Exception as exc:  # noqa: BLE001 - any failure inside the loop is the trial's outcome
                 outcome, message = "error", f"{type(exc).__name__}: {exc}"
                 (out_dir / "error.txt").write_text(traceback.format_exc())

@@ -16,10 +16,9 @@ import numpy as np
 from PIL import Image
 
 from simnav.config import SimnavConfig, save_config
-from simnav.errors import ConfigError
 from simnav.io import atomic_output_dir
 from simnav.perception.base import Perceiver
-from simnav.perception.factory import BACKENDS, make_perceiver
+from simnav.perception.factory import check_backend, make_perceiver
 from simnav.perception.metrics import LevelMetrics, evaluate_pyramid
 from simnav.sim.occupancy import geometry_occupancy, visible_occupancy
 from simnav.sim.preview import comparison_top_view, compose_preview
@@ -43,7 +42,7 @@ class PerceivedFrame:
     """One perception backend's occupancy of the rendered frame, scored against the visible ground truth.
 
     Attributes:
-        backend: the backend's name (simnav.perception.factory.BACKENDS).
+        backend: the backend's name (a built-in one, or the name a plug-in perceiver gives itself).
         pyramid: its occupancy, every level decoded (camera frame, the config's ROI).
         metrics: IoU and Chamfer distance per level against the visible occupancy, coarse to fine.
         milliseconds: wall time of its one `infer` call (ms), first-call warm-up included (a trial's per-tick
@@ -80,19 +79,19 @@ def render_snapshot(world: str, out_dir: Path | str, cfg: SimnavConfig, pose: Po
         out_dir: output folder (created; existing files of the same names are replaced).
         cfg: resolved configuration.
         pose: robot pose in the world frame; the world's start when None.
-        backends: perception backends to run on the frame (e.g. "sgbm", "stereovoxelnet").
+        backends: perception backends to run on the frame (e.g. "sgbm", "stereovoxelnet", a plug-in spec).
 
     Returns:
         The paths written, and what each backend perceived.
 
     Raises:
-        ConfigError: an unknown backend, or a network checkpoint that does not fit the camera or ROI (checked
-            before anything is rendered or written).
+        ConfigError: an unknown backend, a plug-in that cannot be built, or a network checkpoint that does not
+            fit the camera or ROI (checked before anything is rendered or written).
+        PluginError: a plug-in's infer failed (nothing is written).
     """
     backends = list(dict.fromkeys(backends))  # a backend named twice runs once
     for backend in backends:
-        if backend not in BACKENDS:
-            raise ConfigError(f"unknown perception backend {backend!r}: choose one of {', '.join(BACKENDS)}")
+        check_backend(backend)
     perceivers = [make_perceiver(replace(cfg, perception=replace(cfg.perception, backend=b))) for b in backends]
     spec_grid = cfg.occupancy.grid()
     with open_scene(world, cfg, pose) as scene:
