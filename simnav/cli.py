@@ -74,8 +74,10 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 def default_trial_dir(world: str, backend: str, seed: int) -> Path:
     """results/trials/<world>_<backend>_seed<N>, with characters unsafe in folder names replaced."""
-    safe = "".join(c if c.isalnum() or c in "-_." else "-" for c in world.replace(":", "-"))
-    return Path("results") / "trials" / f"{safe}_{backend}_seed{seed}"
+    def safe(text: str) -> str:
+        return "".join(c if c.isalnum() or c in "-_." else "-" for c in text.replace(":", "-"))
+
+    return Path("results") / "trials" / f"{safe(world)}_{safe(backend)}_seed{seed}"
 
 
 def cmd_trial(args: argparse.Namespace) -> int:
@@ -221,7 +223,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    """Compare SGBM and the network (dense, sparse) on a dataset split; write results.md and results.json."""
+    """Compare SGBM, the network (dense, sparse) and any --perception backends on a dataset split; write the table."""
     from simnav.training.evaluate import evaluate
 
     cfg = resolve_config(args)
@@ -230,7 +232,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
         raise UsageError(f"--num {args.num}: evaluate at least one frame (leave --num out for the whole split)")
     report = evaluate(args.data, args.out, split=args.split, checkpoint=args.checkpoint, num=args.num,
                       skip_bad=args.skip_bad, sgbm=cfg.perception.sgbm, threads=cfg.perception.threads,
-                      allow_incomplete=args.allow_incomplete, progress=not args.no_progress)
+                      allow_incomplete=args.allow_incomplete, progress=not args.no_progress,
+                      perception=args.perception, cfg=cfg)
     print((report.out_dir / "results.md").read_text())
     print(f"wrote {report.out_dir / 'results.md'} and {report.out_dir / 'results.json'}")
     return 0
@@ -248,14 +251,17 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--out", required=True, help="output folder")
     render.add_argument("--pose", default=None, help="robot pose x,y[,yaw] in the world frame (default: start)")
     render.add_argument("--perception", action="append", default=[],
-                        help="also run this backend (oracle | sgbm | stereovoxelnet) on the frame and show what it "
+                        help="also run this backend (oracle | sgbm | stereovoxelnet | a plug-in "
+                             "package.module:callable or path/to/file.py[:callable]) on the frame and show what it "
                              "found, missed and imagined from above; repeatable")
     add_config_options(render)
     render.set_defaults(func=cmd_render)
 
     trial = sub.add_parser("trial", help="run one closed-loop navigation trial (the main job)")
     trial.add_argument("--world", default="office", help="world source (default: office)")
-    trial.add_argument("--perception", default=None, help="oracle | sgbm | stereovoxelnet")
+    trial.add_argument("--perception", default=None,
+                       help="oracle | sgbm | stereovoxelnet | a plug-in package.module:callable or "
+                            "path/to/file.py[:callable]")
     trial.add_argument("--early-exit", default=None, help="paper | always-full | fixed | hysteresis | motion")
     trial.add_argument("--out", default=None, help="output folder (default: results/trials/<world>_<backend>_seed<N>)")
     trial.add_argument("--video", action="store_true", help="also write trial.mp4")
@@ -337,6 +343,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--skip-bad", action="store_true", help="skip (and list) missing or corrupted samples")
     ev.add_argument("--allow-incomplete", action="store_true", help="read a dataset still being generated")
     ev.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ev.add_argument("--perception", action="append", default=[], metavar="SPEC",
+                    help="also score this backend: a plug-in package.module:callable or path/to/file.py[:callable] "
+                         "(its perception.options and perception.checkpoint from --set), or oracle; repeatable")
     add_config_options(ev)
     ev.set_defaults(func=cmd_eval)
     return parser

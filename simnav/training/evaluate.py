@@ -14,6 +14,11 @@ frames: those where the ground truth and every image-based method's cloud are no
 
 Every method sees exactly the frames a robot would: the stored left/right PNGs (after the sensor model) and the
 dataset's camera; the ground truth is the stored occupancy pyramid.
+
+More rows: `perception` names further backends (`simnav eval --perception SPEC`, repeatable): a perception plug-in
+(`package.module:callable`, `path/to/file.py[:callable]`, docs/perception-plugins.md) or the `oracle`. Each is
+built by simnav.perception.factory from the given config with the dataset's camera and ROI put in (the frames are
+the dataset's), and is scored on the same frames; it is not one of the methods that define the shared frames.
 """
 
 from __future__ import annotations
@@ -32,11 +37,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from simnav.config import SgbmConfig, to_dict
+from simnav.config import SgbmConfig, SimnavConfig, replace, to_dict
 from simnav.data.layout import DEPTH_SCALE_PER_M, SPLITS, DatasetError, read_png, read_pyramid_npz, sample_paths
 from simnav.errors import ConfigError
 from simnav.io import atomic_output_dir
 from simnav.perception.base import Perceiver
+from simnav.perception.factory import check_backend, make_perceiver
 from simnav.perception.metrics import evaluate_pyramid
 from simnav.perception.network_backend import StereoVoxelNetPerceiver, shipped_checkpoint
 from simnav.perception.sgbm import SgbmPerceiver
@@ -170,8 +176,9 @@ def network_perceiver(checkpoint: Path, camera: CameraModel, mode: str, root: Pa
 
 def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", checkpoint: Path | str | None = None,
              num: int | None = None, skip_bad: bool = False, sgbm: SgbmConfig | None = None, threads: int = 2,
-             threshold: float = 0.5, allow_incomplete: bool = False, progress: bool = False) -> EvalReport:
-    """Run SGBM and the network (dense and sparse) on the same frames and write results.md / results.json.
+             threshold: float = 0.5, allow_incomplete: bool = False, progress: bool = False,
+             perception: Sequence[str] = (), cfg: SimnavConfig | None = None) -> EvalReport:
+    """Run SGBM, the network (dense and sparse) and any `perception` backends on the same frames; write the table.
 
     Args:
         data_dir: a simnav dataset folder.
@@ -185,10 +192,15 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
         threshold: occupancy probability counted as occupied.
         allow_incomplete: read a dataset that is still being generated.
         progress: tqdm bar on stderr.
+        perception: more backends for the table: plug-in specs or `oracle` (see the module docstring).
+        cfg: the config those backends are built from (default: simnav's defaults); its camera and ROI are
+            replaced by the dataset's.
 
     Raises:
         DatasetError: not a dataset, empty split, a bad sample (unless skip_bad).
-        ConfigError / CheckpointError: no checkpoint, or one made for another camera, ROI or input size.
+        ConfigError / CheckpointError: no checkpoint, or one made for another camera, ROI or input size; a
+            `perception` backend that is unknown, already in the table, or cannot be built.
+        PluginError: a plug-in's infer failed.
     """
     root = Path(data_dir)
     if split not in (*SPLITS, "all"):
@@ -202,11 +214,19 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
     if not path.is_file():
         raise ConfigError(f"checkpoint {path} not found; train one with `simnav train` and export it, or pass "
                           "--checkpoint PATH")
+    for backend in perception:
+        check_backend(backend)
+        if backend in ("sgbm", "stereovoxelnet"):
+            raise ConfigError(f"--perception {backend}: already a row of the table; pass plug-ins or oracle")
     torch.set_num_threads(threads)
     dense, params = network_perceiver(path, camera, "dense", root, calib, grid)
     sparse, _ = network_perceiver(path, camera, "sparse", root, calib, grid)
     perceivers: dict[str, Perceiver] = {"sgbm": SgbmPerceiver(grid, sgbm or SgbmConfig()),
                                         "network_dense": dense, "network_sparse": sparse}
+    labels = dict(LABELS)
+    extra = extra_perceivers(perception, cfg if cfg is not None else SimnavConfig(), calib, camera, grid, threads)
+    for key, (label, perceiver) in extra.items():
+        perceivers[key], labels[key] = perceiver, label
     prior = fit_prior(root, grid, allow_incomplete, skip_bad)
     if prior is not None:
         perceivers["prior"] = prior
@@ -227,7 +247,7 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
             continue
         if not warmed:
             # The first call of each network pays for lazy allocations and kernel selection: not a frame's cost.
-            for name in ("network_dense", "network_sparse"):
+            for name in ("network_dense", "network_sparse", *extra):
                 perceivers[name].infer(frame, NUM_LEVELS)
             warmed = True
         for name, perceiver in perceivers.items():
@@ -241,7 +261,7 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
                            f"{skipped[0]['error'] if skipped else 'none'}")
     architecture = sparse.model.config.architecture
     labels = {name: (label.replace("StereoVoxelNet", f"StereoVoxelNet ({architecture})")
-                     if name.startswith("network") else label) for name, label in LABELS.items()}
+                     if name.startswith("network") else label) for name, label in labels.items()}
     methods = {name: {"label": labels[name], **tallies[name].summary(),
                       "parameters": params if name.startswith("network") else None} for name in perceivers}
     shared_counts, shared_cd = shared_frames_cd(tallies, IMAGE_METHODS)
@@ -259,6 +279,8 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
                                 if k in ckpt_extra},
         "cd_shared_frames": shared_counts, "threshold": threshold, "threads": threads,
         "sgbm": to_dict(sgbm or SgbmConfig()),
+        "perception": {key: {"backend": backend, "options": to_dict(cfg.perception.options) if cfg else {}}
+                       for key, backend in zip(extra, perception, strict=True)},
         "machine": {"processor": platform.processor() or platform.machine(), "cpus": torch.get_num_threads(),
                     "torch": torch.__version__, "platform": platform.platform()},
         "conventions": {"iou": "per-sample smoothed IoU (|P and G| + 1) / (|P or G| + 1) of binary grids, mean "
@@ -269,9 +291,9 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
                         "cd_shared_m2": "the same CD, mean over the shared frames of each level: ground truth "
                                         "and the clouds of SGBM and both network decoders all non-empty",
                         "macs": "executed conv/linear MACs per frame (simnav.perception.stereovoxelnet.macs); "
-                                "SGBM is not counted (N/A as in the paper)",
+                                "SGBM is not counted (N/A as in the paper); a plug-in's are its own count",
                         "ms_per_frame": f"wall time of Perceiver.infer on the CPU with {threads} torch threads, "
-                                        "preprocessing included, first network call excluded"},
+                                        "preprocessing included, first network and plug-in call excluded"},
         "methods": methods,
     }
     out = Path(out_dir)
@@ -280,6 +302,32 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
                                                          default=_json_default) + "\n")
         (staging / "results.md").write_text(format_results(results))
     return EvalReport(out, results)
+
+
+def extra_perceivers(backends: Sequence[str], cfg: SimnavConfig, calib: dict[str, Any], camera: CameraModel,
+                     grid: VoxelGridSpec, threads: int) -> dict[str, tuple[str, Perceiver]]:
+    """The `--perception` backends, built on the dataset's camera and ROI: {method key: (label, perceiver)}.
+
+    The key is the perceiver's name (made unique, e.g. `stereo_bm`, `stereo_bm_2`), the label names the spec.
+    """
+    on_dataset = replace(cfg, camera={**{k: getattr(camera, k) for k in ("width_px", "height_px", "fx_px", "fy_px",
+                                                                         "cx_px", "cy_px", "baseline_m", "near_m",
+                                                                         "far_m")},
+                                      "renderer": calib.get("renderer", cfg.camera.renderer)},
+                         occupancy={"n_voxels": grid.n_voxels, "voxel_size_m": grid.voxel_size_m,
+                                    "x_min_m": grid.x_min_m, "y_min_m": grid.y_min_m, "z_min_m": grid.z_min_m},
+                         perception={"threads": threads})
+    built: dict[str, tuple[str, Perceiver]] = {}
+    for backend in backends:
+        perceiver = make_perceiver(replace(on_dataset, perception={"backend": backend}))
+        key, n = perceiver.name, 1
+        while key in (*LABELS, *built):
+            n += 1
+            key = f"{perceiver.name}_{n}"
+        label = ("Oracle (the stored true depth; reference)" if backend == "oracle"
+                 else f"{perceiver.name} (plug-in {backend})")
+        built[key] = (label, perceiver)
+    return built
 
 
 def fit_prior(root: Path, grid: VoxelGridSpec, allow_incomplete: bool, skip_bad: bool) -> OccupancyPrior | None:
