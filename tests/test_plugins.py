@@ -49,7 +49,8 @@ def test_a_module_comes_from_sys_path_else_from_the_current_directory(tmp_path, 
     assert plugins.find_callable("mypkg_for_test.backend:build", KEY, "build")(None) == "local"
     # Importable from sys.path: imported as a module.
     assert plugins.find_callable("simnav.plugins:is_plugin_spec", KEY, "build") is plugins.is_plugin_spec
-    with pytest.raises(ConfigError, match=r"^x.plugin: cannot import 'no_such_pkg.mod' for thing 'no_such_pkg.mod:f'; hint$"):
+    with pytest.raises(ConfigError,
+                       match=r"^x.plugin: cannot import 'no_such_pkg.mod' for thing 'no_such_pkg.mod:f'; hint$"):
         plugins.find_callable("no_such_pkg.mod:f", KEY, "build", "thing ", "; hint")
     with pytest.raises(ConfigError, match="expected package.module:callable"):
         plugins.find_callable("simnav.plugins:", KEY, "build")
