@@ -363,3 +363,26 @@ def test_cli_refuses_a_folder_that_is_not_a_dataset(tmp_path: Path, capsys: pyte
     assert not out.exists()
     assert run(["eval", "--data", str(tmp_path), "--out", str(out), "--checkpoint", "x.pt"]) == 2
     assert "not a simnav dataset" in capsys.readouterr().err
+
+
+def test_eval_puts_perception_plugins_in_the_table(dataset: Path, trained: Path, tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture) -> None:
+    weights = export_weights(trained / "checkpoints" / "last.pt", tmp_path / "w.pt").path
+    stereo_bm = Path(__file__).resolve().parents[2] / "examples" / "stereo_bm.py"
+    out = tmp_path / "eval"
+    assert run(["eval", "--data", str(dataset), "--out", str(out), "--checkpoint", str(weights), "--num", "2",
+                "--perception", f"{stereo_bm}:build", "--perception", "oracle",
+                "--set", "perception.options.num_disparities=32", "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    assert f"| stereo_bm (plug-in {stereo_bm}:build) | 1 |" in printed and "| Oracle (the stored true depth" in printed
+    results = json.loads((out / "results.json").read_text())
+    assert list(results["methods"]) == ["sgbm", "network_dense", "network_sparse", "stereo_bm", "oracle", "prior"]
+    assert results["perception"]["stereo_bm"] == {"backend": f"{stereo_bm}:build",
+                                                  "options": {"num_disparities": 32}}
+    bm, oracle = results["methods"]["stereo_bm"], results["methods"]["oracle"]
+    assert bm["frames"] == 2 and bm["macs_per_frame"] is None and bm["parameters"] is None
+    assert all(0.0 <= lv["iou"] <= 1.0 for lv in bm["levels"])
+    assert oracle["levels"][-1]["iou"] > 0.9  # the stored depth gives back the stored occupancy
+    assert run(["eval", "--data", str(dataset), "--out", str(tmp_path / "e2"), "--checkpoint", str(weights),
+                "--perception", "sgbm"]) == 2
+    assert "--perception sgbm: already a row of the table" in capsys.readouterr().err
