@@ -110,3 +110,17 @@ def test_python_m_simnav_from_the_repository_root_runs_the_example(tmp_path, spe
                     ROOT)
     assert result.returncode == 0, result.stderr
     assert f"perception {spec}" in result.stdout
+
+
+def test_tuning_searches_a_plugins_own_options(tmp_path):
+    pytest.importorskip("optuna", reason="the tune extra is not installed")
+    tune = {"name": "bm-tune", "set": [*TINY, f"perception.backend={ROOT / 'examples' / 'stereo_bm.py'}:build"],
+            "params": {"perception.options.block_size": {"type": "categorical", "choices": [9, 21]}},
+            "worlds": [WORLD], "seeds": [0], "trials": 2, "sampler": "random", "seed": 0}
+    (tmp_path / "tune.yaml").write_text(yaml.safe_dump(tune))
+    out = tmp_path / "study"
+    result = simnav(["tune", str(tmp_path / "tune.yaml"), "--out", str(out), "--no-progress"], tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "2 trials run now, 2 in the study" in result.stdout
+    sizes = {yaml.safe_load(p.read_text())["perception"]["options"]["block_size"] for p in out.rglob("config.yaml")}
+    assert sizes <= {9, 21} and sizes
