@@ -64,3 +64,15 @@ def test_the_old_top_level_name_says_what_to_write_now():
     assert "\n" not in message
     with pytest.raises(ConfigError, match="cannot import 'no_such_package.agent'"):
         agent_factory("no_such_package.agent:build_agent")
+
+
+def test_a_module_spec_falls_back_to_the_current_directory(monkeypatch):
+    # The `simnav` console script does not put the current directory on sys.path; the module is found as a file.
+    import sys
+
+    monkeypatch.chdir(ROOT)
+    monkeypatch.setattr(sys, "path", [p for p in sys.path if p not in ("", str(ROOT))])
+    for name in [m for m in sys.modules if m == "agents" or m.startswith("agents.")]:
+        monkeypatch.delitem(sys.modules, name)
+    factory = agent_factory("agents.straight_to_goal:build_agent")
+    assert factory(load_config()).name == "straight_to_goal"

@@ -180,3 +180,29 @@ def test_the_gymnasium_entry_point_registers_the_env():
         pytest.skip("simnav is not installed with its entry points (pip install -e .)")
     points[0].load()()
     assert ENV_ID in gym.registry
+
+
+def test_a_perception_plugin_drives_the_env_through_agent_inputs():
+    """docs/gym-env.md: a simnav agent with a plug-in perception, and the plug-in called directly."""
+    from pathlib import Path
+
+    from simnav.agents.stereo_dwa import StereoDwaAgent
+    from simnav.perception.factory import make_perceiver
+
+    stereo_bm = Path(__file__).resolve().parents[2] / "examples" / "stereo_bm.py"
+    env = make_env(overrides=[*ENV_OVERRIDES, f"perception.backend={stereo_bm}:build",
+                              "perception.options.num_disparities=32"])
+    try:
+        agent = StereoDwaAgent(env.cfg)
+        perceiver = make_perceiver(env.cfg)
+        obs, info = env.reset(seed=0)
+        assert set(obs) == {"left", "right", "goal", "velocity"} and "depth_m" in info
+        agent.reset(info["start"], info["goal_xy"])
+        frame, odometry = env.agent_inputs()
+        occupancy, record = perceiver.infer(frame, 4)
+        assert occupancy.max_level == 4 and record.level == 4 and perceiver.name == "stereo_bm"
+        step = agent.act(frame, odometry)
+        assert step.perception.level == 4 and set(step.perception.stage_ms) == {"disparity", "voxelize"}
+        env.step(np.array([step.twist.v_mps, step.twist.w_radps], np.float32))
+    finally:
+        env.close()
