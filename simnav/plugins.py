@@ -8,7 +8,8 @@ The two plug-in points, `trial.agent` (simnav.agents.loading) and `perception.ba
   `package/module/__init__.py`) under the current directory is loaded as a file instead. So `examples.stereo_bm:build`
   works from a checkout's root both under `python -m simnav` (which puts the current directory on sys.path) and
   under the `simnav` console script (which does not).
-Every failure is a ConfigError of one line that starts with the config key and names what the user wrote.
+A lookup failure is a ConfigError of one line that starts with the config key and names what the user wrote; a
+module that exists but fails inside (a missing dependency of its own, an error at import) raises as it is.
 """
 
 from __future__ import annotations
