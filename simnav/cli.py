@@ -74,8 +74,10 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 def default_trial_dir(world: str, backend: str, seed: int) -> Path:
     """results/trials/<world>_<backend>_seed<N>, with characters unsafe in folder names replaced."""
-    safe = "".join(c if c.isalnum() or c in "-_." else "-" for c in world.replace(":", "-"))
-    return Path("results") / "trials" / f"{safe}_{backend}_seed{seed}"
+    def safe(text: str) -> str:
+        return "".join(c if c.isalnum() or c in "-_." else "-" for c in text.replace(":", "-"))
+
+    return Path("results") / "trials" / f"{safe(world)}_{safe(backend)}_seed{seed}"
 
 
 def cmd_trial(args: argparse.Namespace) -> int:
@@ -222,7 +224,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    """Compare SGBM and the network (dense, sparse) on a dataset split; write results.md and results.json."""
+    """Compare SGBM, the network (dense, sparse) and any --perception backends on a dataset split; write the table."""
     cfg = resolve_config(args)
     check_output_dir(args.out)
     if args.num is not None and args.num < 1:
@@ -231,7 +233,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
     report = evaluate(args.data, args.out, split=args.split, checkpoint=args.checkpoint, num=args.num,
                       skip_bad=args.skip_bad, sgbm=cfg.perception.sgbm, threads=cfg.perception.threads,
-                      allow_incomplete=args.allow_incomplete, progress=not args.no_progress)
+                      allow_incomplete=args.allow_incomplete, progress=not args.no_progress,
+                      perception=args.perception, cfg=cfg)
     print((report.out_dir / "results.md").read_text())
     print(f"wrote {report.out_dir / 'results.md'} and {report.out_dir / 'results.json'}")
     return 0
@@ -250,14 +253,17 @@ def build_parser() -> argparse.ArgumentParser:
                         help="output folder: new, or one an earlier render wrote (replaced whole when done)")
     render.add_argument("--pose", default=None, help="robot pose x,y[,yaw] in the world frame (default: start)")
     render.add_argument("--perception", action="append", default=[],
-                        help="also run this backend (oracle | sgbm | stereovoxelnet) on the frame and show what it "
+                        help="also run this backend (oracle | sgbm | stereovoxelnet | a plug-in "
+                             "package.module:callable or path/to/file.py[:callable]) on the frame and show what it "
                              "found, missed and imagined from above; repeatable")
     add_config_options(render)
     render.set_defaults(func=cmd_render)
 
     trial = sub.add_parser("trial", help="run one closed-loop navigation trial (the main job)")
     trial.add_argument("--world", default="office", help="world source (default: office)")
-    trial.add_argument("--perception", default=None, help="oracle | sgbm | stereovoxelnet")
+    trial.add_argument("--perception", default=None,
+                       help="oracle | sgbm | stereovoxelnet | a plug-in package.module:callable or "
+                            "path/to/file.py[:callable]")
     trial.add_argument("--early-exit", default=None, help="paper | always-full | fixed | hysteresis | motion")
     trial.add_argument("--out", default=None, help="output folder (default: results/trials/<world>_<backend>_seed<N>)")
     trial.add_argument("--video", action="store_true", help="also write trial.mp4")
@@ -340,6 +346,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--skip-bad", action="store_true", help="skip (and list) missing or corrupted samples")
     ev.add_argument("--allow-incomplete", action="store_true", help="read a dataset still being generated")
     ev.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ev.add_argument("--perception", action="append", default=[], metavar="SPEC",
+                    help="also score this backend: a plug-in package.module:callable or path/to/file.py[:callable] "
+                         "(its perception.options and perception.checkpoint from --set), or oracle; repeatable")
     add_config_options(ev)
     ev.set_defaults(func=cmd_eval)
     return parser
