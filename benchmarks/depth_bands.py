@@ -11,7 +11,7 @@ pooled over frames (sum of intersections / sum of unions: a band empty in one fr
 per-frame smoothed IoU of `simnav eval` would count it as a perfect 1); and the share of the ground truth's
 occupied 64^3 voxels in each band.
 
-    python benchmarks/depth_bands.py --data /work/data/sim [--num 300] [--checkpoint CKPT] [--threads 2]
+    python benchmarks/depth_bands.py --data $DATA/sim [--num 300] [--checkpoint CKPT] [--threads 2]
                                      [--near-m 2.0]
 """
 

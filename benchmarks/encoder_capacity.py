@@ -8,7 +8,7 @@ level-1 soft-IoU loss alone) and the binarised 8^3 IoU on those same samples is 
 As a reference the decoder alone trains on free per-sample latent vectors (what any encoder could at best hand
 it). A variant that cannot memorise a few samples from perfect input will not learn the task from images.
 
-    python benchmarks/encoder_capacity.py --data /work/data/sim [--model sim] [--samples 16] [--steps 300]
+    python benchmarks/encoder_capacity.py --data $DATA/sim [--model sim] [--samples 16] [--steps 300]
                                           [--variants free none batch] [--lr 1e-3] [--threads 1]
 """
 

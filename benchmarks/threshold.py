@@ -6,7 +6,7 @@ unsure prediction prunes. Choose it on the validation split, then check it once 
 `simnav eval`. Scores are per-frame means as `simnav eval` reports them; "empty" counts frames whose 64^3
 prediction holds no voxel (their Chamfer distance is undefined and left out of the mean).
 
-    python benchmarks/threshold.py --data /work/data/sim [--split val] [--num 300] [--checkpoint CKPT]
+    python benchmarks/threshold.py --data $DATA/sim [--split val] [--num 300] [--checkpoint CKPT]
                                    [--thresholds 0.5 0.4 0.3 0.2] [--threads 2]
 """
 

@@ -8,10 +8,10 @@ With a frozen front end (`--front-ends frozen`, `simnav train --set freeze_front
 encoder and decoder alone on the batch's cost volumes, computed once beforehand as the run's volume cache holds
 them (reading the cache is not timed either).
 
-    python benchmarks/train.py [--model sim] [--data /work/data/sim] [--batch-sizes 1 2 4] [--steps 4]
+    python benchmarks/train.py [--model sim] [--data $DATA/sim] [--batch-sizes 1 2 4] [--steps 4]
                                [--front-ends trained frozen] [--threads 2] [--decoders sparse dense]
                                [--no-deterministic] [--tiny]
-    python benchmarks/train.py --model lifted --training lifted --data /work/data/sim --batch-sizes 4 8
+    python benchmarks/train.py --model lifted --training lifted --data $DATA/sim --batch-sizes 4 8
 
 The lifted architecture has one stage (end to end: no front end to freeze); its loss options (per-sample IoU,
 band weights, the matching-volume plane loss) come from the training preset as in `simnav train`.
