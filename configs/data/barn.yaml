@@ -3,7 +3,7 @@
 # that a network trained on it can be judged in closed loop on worlds it never saw. The split is by world as in
 # every dataset: about 10% of these BARN worlds are val, 10% test (`simnav eval --data DIR` scores them).
 # Domain randomisation is the default, as in sim.yaml. Run:
-#   simnav gen-data --config configs/data/barn.yaml --out /work/data/barn --workers 2
+#   simnav gen-data --config configs/data/barn.yaml --out $DATA/barn --workers 2
 seed: 0
 data:
   num_samples: 4800

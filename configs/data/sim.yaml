@@ -10,7 +10,7 @@
 #
 # Size: benchmarks/datagen.py measured 5.2 samples/s with 2 workers (3.2 with 1) on the project's 2 cores while
 # other jobs kept the load at 5, so 20000 samples take about 1.1 h (about 0.6 h on an idle machine), ~9 GB. Run:
-#   simnav gen-data --config configs/data/sim.yaml --out /work/data/sim --workers 2
+#   simnav gen-data --config configs/data/sim.yaml --out $DATA/sim --workers 2
 seed: 0
 data:
   num_samples: 20000

@@ -1,6 +1,6 @@
 # The shipped `sim` preset with BatchNorm in the encoder (`encoder_norm: batch`), an experiment on why training
 # stalls (docs/results/paper-network.md, "Where training stalls"):
-#   simnav train --data /work/data/sim --model sim-bn --config sim --set lr=0.0003 --out /work/train/sim-bn3
+#   simnav train --data $DATA/sim --model sim-bn --config sim --set lr=0.0003 --out $RUNS/sim-bn3
 # Everything else is `sim.yaml` (its comments explain the values).
 input_height_px: 128
 input_width_px: 224

@@ -2,7 +2,7 @@
 # (15 planes: 0, 0.5, 0.75, ..., 2.5, 3.25, 4, 5.75, 9.5, 28.25) instead of whole columns (8 planes: 0, 1, 2, 3, 4,
 # 6, 9, 28), so the 1.3-6.4 m where most obstacles lie get 7 planes instead of 2 (simnav.perception.stereovoxelnet.
 # disparities explains why; `simnav model-info --model sim-subpixel` lists them).
-#   simnav train --data /work/data/sim --model sim-subpixel --config sim --out /work/train/sim-subpixel
+#   simnav train --data $DATA/sim --model sim-subpixel --config sim --out $RUNS/sim-subpixel
 # Everything else is `sim.yaml` (its comments explain the values).
 input_height_px: 128
 input_width_px: 224

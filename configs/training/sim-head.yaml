@@ -5,7 +5,7 @@
 # Why: on the 2 project cores a whole step of the sim preset sees about 4 samples/s, so a few hours are about one
 # epoch, and the encoder is what learns slowly (benchmarks/encoder_capacity.py: even on perfect cost volumes it
 # needs hundreds of passes over the same samples). Without the front end a step sees 17x the samples per second
-# (`python benchmarks/train.py --data /work/data/sim --batch-sizes 4 16 --front-ends trained frozen`, fresh
+# (`python benchmarks/train.py --data $DATA/sim --batch-sizes 4 16 --front-ends trained frozen`, fresh
 # weights) to 27x (this preset's run against the whole-network run it started from, median of their logs), so an
 # hour is about a dozen epochs. Building the cache takes one front-end pass over the train and val splits (about
 # 19 min for the sim dataset, resumable) and about 66 KB of disk per sample (1 GB for its train split).
