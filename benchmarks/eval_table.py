@@ -45,7 +45,10 @@ def run(argv: list[str] | None) -> int:
     first_name, first = runs[0]
     sgbm = first["methods"]["sgbm"]["levels"]
     for name, result in runs[1:]:
-        if result["methods"]["sgbm"]["levels"] != sgbm or result["frames"] != first["frames"]:
+        # The shared-frames CD depends on which frames every method of a run predicts something on: left out.
+        same = all(a["iou"] == b["iou"] and a["cd_m2"] == b["cd_m2"]
+                   for a, b in zip(result["methods"]["sgbm"]["levels"], sgbm, strict=True))
+        if not same or result["frames"] != first["frames"]:
             print(f"{name} scored other frames than {first_name} (their SGBM rows differ): compare evals of the "
                   f"same dataset, split and --num", file=sys.stderr)
             return 2
