@@ -20,10 +20,10 @@ import cv2
 import numpy as np
 
 from simnav.config import SimnavConfig, build_config, spec
-from simnav.perception.base import StageTimer, active_voxels, check_level, truncate
-from simnav.perception.sgbm import disparity_to_depth
+from simnav.perception.base import StageTimer, active_voxels, check_level
+from simnav.perception.sgbm import disparity_to_occupancy
 from simnav.types import ComputeRecord, StereoFrame
-from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec, depth_to_occupancy
+from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec
 
 
 @dataclass(frozen=True)
@@ -78,8 +78,8 @@ class StereoBmPerceiver:
         with timer.stage("disparity"):
             disparity = self.disparity(frame)
         with timer.stage("voxelize"):
-            depth_m = disparity_to_depth(disparity, frame.camera, self.settings.max_depth_m)
-            pyramid = truncate(depth_to_occupancy(depth_m, frame.camera.K, self.grid), max_level)
+            pyramid = disparity_to_occupancy(disparity, frame.camera, self.grid, self.settings.max_depth_m,
+                                             max_level)
         return pyramid, ComputeRecord(timer.stage_ms, 0, active_voxels(pyramid), max_level)
 
 

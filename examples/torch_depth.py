@@ -42,10 +42,10 @@ from torch import nn
 
 from simnav.config import SimnavConfig, build_config, spec
 from simnav.errors import ConfigError
-from simnav.perception.base import StageTimer, active_voxels, check_level, truncate
-from simnav.perception.sgbm import disparity_to_depth
+from simnav.perception.base import StageTimer, active_voxels, check_level
+from simnav.perception.sgbm import disparity_to_occupancy
 from simnav.types import CameraModel, ComputeRecord, StereoFrame
-from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec, depth_to_occupancy
+from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec
 
 #: The camera fields a checkpoint records and a run must match.
 CAMERA_FIELDS = ("width_px", "height_px", "fx_px", "fy_px", "cx_px", "cy_px", "baseline_m")
@@ -191,8 +191,8 @@ class TorchDepthPerceiver:
             disparity = self.disparity(frame)
         with timer.stage("voxelize"):
             disparity[disparity < self.settings.min_disparity_px] = -1.0
-            depth_m = disparity_to_depth(disparity, frame.camera, self.settings.max_depth_m)
-            pyramid = truncate(depth_to_occupancy(depth_m, frame.camera.K, self.grid), max_level)
+            pyramid = disparity_to_occupancy(disparity, frame.camera, self.grid, self.settings.max_depth_m,
+                                             max_level)
         h, w = frame.left_rgb.shape[:2]
         macs = self.model.macs(h // self.scale, w // self.scale)
         return pyramid, ComputeRecord(timer.stage_ms, macs, active_voxels(pyramid), max_level)

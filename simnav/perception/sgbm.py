@@ -48,6 +48,24 @@ def disparity_to_depth(disparity_px: np.ndarray, camera: CameraModel, max_depth_
     return depth.astype(np.float32)
 
 
+def disparity_to_occupancy(disparity_px: np.ndarray, camera: CameraModel, grid: VoxelGridSpec, max_depth_m: float,
+                           max_level: int) -> OccupancyPyramid:
+    """The octree levels 1..max_level of a left-image disparity map: triangulated, back-projected, voxelised.
+
+    The depth-based pipeline every stereo matcher shares (SGBM here, the StereoBM and torch examples in
+    examples/): pixels without a valid match (<= 0) or beyond `max_depth_m` are left out.
+
+    Args:
+        disparity_px: (H, W) float32 disparity of the left image (px), negative where invalid.
+        camera: the rig that produced it (fx and baseline triangulate, K back-projects).
+        grid: the ROI (left camera optical frame).
+        max_depth_m: farthest depth kept (m).
+        max_level: finest level returned (1..4).
+    """
+    depth_m = disparity_to_depth(disparity_px, camera, max_depth_m)
+    return truncate(depth_to_occupancy(depth_m, camera.K, grid), max_level)
+
+
 class SgbmPerceiver:
     """Classical stereo: SGBM disparity on the grey pair, triangulated and voxelised."""
 
@@ -75,6 +93,5 @@ class SgbmPerceiver:
         with timer.stage("disparity"):
             disparity = self.disparity(frame)
         with timer.stage("voxelize"):
-            depth = disparity_to_depth(disparity, frame.camera, self.cfg.max_depth_m)
-            pyramid = truncate(depth_to_occupancy(depth, frame.camera.K, self.grid), max_level)
+            pyramid = disparity_to_occupancy(disparity, frame.camera, self.grid, self.cfg.max_depth_m, max_level)
         return pyramid, ComputeRecord(timer.stage_ms, 0, active_voxels(pyramid), max_level)
