@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import shlex
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -105,6 +106,30 @@ def cmd_trial(args: argparse.Namespace) -> int:
         print(f"perception against the truth over {m.scores.ticks} ticks: IoU {m.scores.iou_mean:.2f}, "
               f"near recall {'n/a (no near obstacle)' if recall is None else f'{recall:.2f}'}")
     print(f"outputs in {result.out_dir}")
+    return 0
+
+
+def cmd_calibrate_device(args: argparse.Namespace) -> int:
+    """Measure this machine's cost of each tick stage and write a device profile."""
+    from simnav.trials.calibration import DEFAULT_MODELS, calibrate_device, write_profile
+    from simnav.trials.device import load_device_profile
+
+    if args.frames < 2:
+        raise UsageError(f"--frames {args.frames}: measure at least 2 frames")
+    out = Path(args.out)
+    if out.suffix not in (".yaml", ".yml") or out.is_dir():
+        raise UsageError(f"--out {args.out}: expected a .yaml file path, e.g. configs/devices/my-robot.yaml")
+    cfg = resolve_config(args)
+    argv = sys.argv[1:]
+    command = shlex.join(["simnav", *argv[argv.index(args.command):]]) if args.command in argv else ""
+    profile = calibrate_device(cfg, args.name or out.stem, args.world, args.frames, args.repeats,
+                               tuple(args.model) or DEFAULT_MODELS, args.description, command)
+    write_profile(profile, out)
+    load_device_profile(out)  # it reads back
+    for stage, model in profile.stages.items():
+        rates = ", ".join(f"{rate:.4g} ms per {unit.rstrip('s')}" for unit, rate in model.ms_per.items())
+        print(f"{stage}: {model.fixed_ms:.2f} ms + {rates or 'nothing per unit'}")
+    print(f"wrote {out}; use it with --set trial.device={out}")
     return 0
 
 
@@ -269,6 +294,19 @@ def build_parser() -> argparse.ArgumentParser:
     trial.add_argument("--video", action="store_true", help="also write trial.mp4")
     add_config_options(trial)
     trial.set_defaults(func=cmd_trial)
+
+    cal = sub.add_parser("calibrate-device",
+                         help="measure this machine's time per tick stage and write a device latency profile")
+    cal.add_argument("--out", required=True, help="profile YAML to write (e.g. configs/devices/NAME.yaml)")
+    cal.add_argument("--name", default=None, help="profile name (default: the file's stem)")
+    cal.add_argument("--description", default="", help="what computer this is (default: its CPU and threads)")
+    cal.add_argument("--world", default="office", help="world driven for frames (default: office)")
+    cal.add_argument("--frames", type=int, default=20, help="ticks driven and measured (default: 20)")
+    cal.add_argument("--repeats", type=int, default=2, help="network calls per frame and level (default: 2)")
+    cal.add_argument("--model", action="append", default=[],
+                     help="network preset to measure; repeatable (default: lifted and sim)")
+    add_config_options(cal)
+    cal.set_defaults(func=cmd_calibrate_device)
 
     sweep = sub.add_parser("sweep", help="run a grid of configs x worlds x seeds, resumable, and summarise it")
     sweep.add_argument("sweep", help="sweep file, e.g. configs/sweeps/barn-perception.yaml")

@@ -312,9 +312,12 @@ class TrialConfig:
     """One closed-loop trial: rates, latency model, ending rules and what is logged."""
 
     control_rate_hz: float = spec(10.0, gt=0.0, le=240.0, doc="perception + planning ticks per simulated second")
-    latency: str = spec("measured", choices=("none", "measured", "fixed", "scaled"),
-                        doc="delay from image to wheels: none, the measured compute time, a fixed time, "
-                            "or the measured time x latency_scale (a slower onboard computer)")
+    latency: str = spec("device", choices=("device", "none", "measured", "fixed", "scaled"),
+                        doc="delay from image to wheels: the tick's executed work on the computer `device` "
+                            "(the same on every host), none, this host's measured compute time, a fixed time, "
+                            "or the measured time x latency_scale")
+    device: str = spec("project-machine", doc="compute profile of `latency: device`: a name in configs/devices/ "
+                                              "or a profile YAML path (simnav.trials.device)")
     latency_fixed_s: float = spec(0.1, ge=0.0, le=10.0)
     latency_scale: float = spec(1.0, gt=0.0, le=100.0)
     end_on_collision: bool = spec(False, doc="end the trial at the first collision (BARN); else count and go on")
@@ -943,6 +946,14 @@ def replace(cfg: T, **changes: Any) -> T:
     """`dataclasses.replace` that validates the new values like the loader does."""
     merged = deep_merge(to_dict(cfg), to_dict(changes))
     return build_config(type(cfg), merged)
+
+
+def with_overrides(cfg: T, *overrides: str) -> T:
+    """`cfg` with `section.key=value` overrides applied (the `--set` syntax), validated like the loader does."""
+    data = to_dict(cfg)
+    for text in overrides:
+        data = deep_merge(data, parse_override(text))
+    return build_config(type(cfg), data)
 
 
 def first_difference(a: Any, b: Any, prefix: str = "") -> str | None:

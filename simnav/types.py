@@ -152,12 +152,19 @@ class ComputeRecord:
         macs: multiply-accumulates actually executed.
         active_voxels: active (computed) voxels per decoded level, coarse to fine.
         level: the finest octree level decoded (1 = 8^3 ... 4 = 64^3).
+        pixels: image pixels that pixel-wise stages processed (back-projection and voxelisation of a depth map).
+        pixel_disparities: cells of a stereo matcher's cost volume (pixels x disparities searched; SGBM).
+
+    `macs`, `pixels` and `pixel_disparities` are the executed work that the `device` latency model turns into a
+    simulated compute time (simnav.trials.device), the same on every host.
     """
 
     stage_ms: dict[str, float] = field(default_factory=dict)
     macs: int = 0
     active_voxels: tuple[int, ...] = ()
     level: int = 0
+    pixels: int = 0
+    pixel_disparities: int = 0
 
     @property
     def total_ms(self) -> float:

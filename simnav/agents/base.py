@@ -26,6 +26,12 @@ class AgentStep:
         info: free-form diagnostics.
         occupancy: the camera-frame occupancy perceived this tick (None when the tick was not perceived or the
             agent keeps none); `trial.score_perception` scores it against the truth.
+        mapped_voxels: obstacle voxels integrated into the costmaps this tick.
+        trajectories: local-planner rollouts scored this tick.
+        replans: global-planner searches run this tick.
+
+    The perception record's work and the last three counts are what the `device` latency model charges
+    (simnav.trials.device); an agent that leaves them at 0 is charged only the profile's fixed costs.
     """
 
     twist: Twist
@@ -35,6 +41,9 @@ class AgentStep:
     recovery: bool = False
     info: dict[str, Any] = field(default_factory=dict)
     occupancy: OccupancyPyramid | None = None
+    mapped_voxels: int = 0
+    trajectories: int = 0
+    replans: int = 0
 
 
 class Agent(Protocol):

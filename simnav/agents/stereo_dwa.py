@@ -63,6 +63,7 @@ class StereoDwaAgent:
         pose = odometry.pose
         robot_xy = np.array([pose.x_m, pose.y_m])
         mapping_ms = 0.0
+        mapped_voxels = 0
         pyramid = None
         if self.level == 0:  # the early-exit policy skips this perception tick: plan on the current map
             record = ComputeRecord(level=0)
@@ -76,6 +77,7 @@ class StereoDwaAgent:
             observation = Observation.from_occupancy(pyramid, frame.world_T_cam, frame.camera, self.cfg.costmap)
             self.local_map.integrate(observation, robot_xy)
             self.global_map.integrate(observation)
+            mapped_voxels = len(observation.obstacles_world)
             mapping_ms = (time.perf_counter() - t0) * 1e3
 
         t1 = time.perf_counter()
@@ -89,7 +91,8 @@ class StereoDwaAgent:
                          recovery=bool(local.recovery),
                          info={"replanned": plan.reason, "admissible": local.n_admissible,
                                "recovery": local.recovery, "has_path": plan.path is not None},
-                         occupancy=pyramid)
+                         occupancy=pyramid, mapped_voxels=mapped_voxels, trajectories=local.n_samples,
+                         replans=int(plan.replanned))
 
     def costmap_image(self, size_px: int = 256) -> np.ndarray:
         """The local costmap as (size_px, size_px, 3) RGB, world +y up.

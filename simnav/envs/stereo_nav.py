@@ -38,6 +38,9 @@ Determinism: `reset(seed=s)` rebuilds the world in a fresh pybullet client with 
 (textures, lighting and sensor noise follow it), so the same seed and actions give the same rollout. The
 `measured` and `scaled` latency models would feed wall-clock time into the dynamics; the environment does so
 only with `measure_latency=True` (the delay is then the caller's time between an observation and its action).
+The default `device` model charges a step the work its agent step reports; a policy's action reports none, so
+each step costs the profile's planning stage at no work (simnav.trials.device): set `trial.latency: fixed` to
+model a policy's own compute time.
 """
 
 from __future__ import annotations

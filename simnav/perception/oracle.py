@@ -25,4 +25,5 @@ class OraclePerceiver:
         with timer.stage("voxelize"):
             pyramid = truncate(depth_to_occupancy(frame.depth_m, frame.camera.K, self.grid,
                                                   max_depth_m=frame.camera.far_m * 0.999), max_level)
-        return pyramid, ComputeRecord(timer.stage_ms, 0, active_voxels(pyramid), max_level)
+        return pyramid, ComputeRecord(timer.stage_ms, 0, active_voxels(pyramid), max_level,
+                                      pixels=int(frame.depth_m.size))

@@ -94,4 +94,6 @@ class SgbmPerceiver:
             disparity = self.disparity(frame)
         with timer.stage("voxelize"):
             pyramid = disparity_to_occupancy(disparity, frame.camera, self.grid, self.cfg.max_depth_m, max_level)
-        return pyramid, ComputeRecord(timer.stage_ms, 0, active_voxels(pyramid), max_level)
+        pixels = int(disparity.size)
+        return pyramid, ComputeRecord(timer.stage_ms, 0, active_voxels(pyramid), max_level, pixels=pixels,
+                                      pixel_disparities=pixels * self.cfg.num_disparities)

@@ -1,26 +1,49 @@
 """The latency model: a command computed from an image reaches the wheels only after the compute time.
 
 This is what makes compute matter for safety: while the network thinks, the robot keeps driving on its
-previous command.
+previous command. `trial.latency` chooses the compute time: `device` (the default) charges the tick's executed
+work on a named computer (simnav.trials.device), the same on every host; `measured` takes this host's wall time,
+`scaled` that times `latency_scale`, `fixed` a set delay and `none` no delay.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from simnav.config import TrialConfig
+from simnav.agents.base import AgentStep
+from simnav.config import SimnavConfig
+from simnav.trials.device import DeviceProfile, load_device_profile, perception_stage
 from simnav.types import Twist
 
 
-def command_delay_s(cfg: TrialConfig, compute_s: float) -> float:
-    """Simulated delay (s) between the image and its command for a tick whose compute took `compute_s` (wall s)."""
-    if cfg.latency == "none":
-        return 0.0
-    if cfg.latency == "fixed":
-        return cfg.latency_fixed_s
-    if cfg.latency == "scaled":
-        return compute_s * cfg.latency_scale
-    return compute_s
+class LatencyModel:
+    """The delay between a tick's image and its command, as `cfg.trial` configures it.
+
+    Raises (on construction):
+        ConfigError: `trial.latency: device` with a profile that cannot be found or has no model for this
+            run's perception.
+    """
+
+    def __init__(self, cfg: SimnavConfig) -> None:
+        self.trial = cfg.trial
+        self.profile: DeviceProfile | None = None
+        self.stage = perception_stage(cfg)
+        if self.trial.latency == "device":
+            self.profile = load_device_profile(self.trial.device)
+            self.profile.stage(self.stage)  # fail at the start, not at the first perceived tick
+
+    def delay_s(self, compute_s: float, step: AgentStep) -> float:
+        """Simulated delay (s) of a tick whose agent took `compute_s` wall seconds to give `step`."""
+        latency = self.trial.latency
+        if latency == "none":
+            return 0.0
+        if latency == "fixed":
+            return self.trial.latency_fixed_s
+        if latency == "scaled":
+            return compute_s * self.trial.latency_scale
+        if self.profile is not None:
+            return self.profile.tick_ms(self.stage, step) / 1e3
+        return compute_s
 
 
 @dataclass

@@ -20,7 +20,7 @@ from simnav.body import JACKAL
 from simnav.config import SimnavConfig
 from simnav.mapping.footprint import Footprint
 from simnav.sim.scene import Scene
-from simnav.trials.latency import CommandSchedule, command_delay_s
+from simnav.trials.latency import CommandSchedule, LatencyModel
 from simnav.trials.metrics import TrialSummary, polyline_length
 from simnav.trials.perception_score import score_perception
 from simnav.trials.records import StepRecord, StepWriter
@@ -63,6 +63,7 @@ class TrialLoop:
         self.steps_per_tick = cfg.trial.physics_steps_per_tick(cfg.physics.rate_hz)
         self.outline = safety_outline()
         self.schedule = CommandSchedule()
+        self.latency = LatencyModel(cfg)
         self.records: list[StepRecord] = []
         self.events: list[CollisionEvent] = []
         self.events_since_tick: list[CollisionEvent] = []
@@ -108,7 +109,7 @@ class TrialLoop:
             The outcome if the trial ended before the next tick, else None.
         """
         scene, now = self.scene, self.now
-        delay = command_delay_s(self.cfg.trial, compute_s)
+        delay = self.latency.delay_s(compute_s, result)
         self.schedule.submit(now + delay, result.twist)
         # The agent is busy until its command is out; ticks that fall inside are skipped.
         busy_steps = math.ceil((delay - 1e-9) / self.dt) if delay > 0 else 0

@@ -22,6 +22,7 @@ from simnav.io import atomic_write_bytes, check_replaceable, replaced_output_dir
 from simnav.sim.scene import check_pose_in_bounds, open_scene
 from simnav.sim.world_sources import resolve_world
 from simnav.sim.world_spec import WorldSpec
+from simnav.trials.latency import LatencyModel
 from simnav.trials.loop import TrialLoop
 from simnav.trials.metrics import TrialLabels, TrialMetrics, trial_metrics
 from simnav.trials.plots import ground_truth_grid, plot_compute, plot_trajectory
@@ -74,6 +75,7 @@ def run_trial(world: str | WorldSpec, cfg: SimnavConfig, out_dir: Path | str, vi
     spec = resolve_world(world) if isinstance(world, str) else world
     cfg.trial.physics_steps_per_tick(cfg.physics.rate_hz)
     validate_goal(spec, spec.goal_xy)
+    LatencyModel(cfg)  # an unknown device profile, or one without this perception, is refused before any output
     agent = agent if agent is not None else load_agent(cfg.trial.agent, cfg)
     # The folder holds one run: built aside and swapped in whole when complete, so an interrupted run leaves the
     # previous one (or nothing) and never a mix of two.

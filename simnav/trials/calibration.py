@@ -1,0 +1,243 @@
+"""`simnav calibrate-device`: measure this machine's cost of each tick stage and write a device profile.
+
+The robot drives the world with the oracle and the default agent for `frames` ticks (no latency). Every tick's
+frame is kept, and the agent's planning time with its work (DWA rollouts, A* searches). Then, on those frames:
+- each network preset runs at every octree level (its MACs differ by level), `repeats` times;
+- SGBM and the oracle run once per frame (their work does not depend on the level);
+- the mapping stage integrates the oracle's occupancy at every level (the obstacle voxels differ by level).
+A least-squares line `ms = fixed_ms + rate * work` per stage, through the medians at each distinct work, gives
+the profile (simnav.trials.device). A stage whose work never varies (SGBM, the oracle: one image size) has its
+whole time charged per unit of work, so it scales with the image size and disparity range.
+
+The times are this host's wall times with `perception.threads` threads: calibrate on an idle machine.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import logging
+import os
+import platform
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from simnav.agents.stereo_dwa import StereoDwaAgent
+from simnav.config import SimnavConfig, with_overrides
+from simnav.io import atomic_write_bytes
+from simnav.mapping.costmap import Costmap
+from simnav.mapping.observation import Observation
+from simnav.perception.factory import make_perceiver
+from simnav.sim.scene import open_scene
+from simnav.trials.device import UNITS, DeviceProfile, StageModel
+from simnav.trials.loop import TrialLoop
+from simnav.types import ComputeRecord, Odometry, StereoFrame
+from simnav.voxels import NUM_LEVELS
+
+log = logging.getLogger(__name__)
+
+#: The network presets a calibration measures by default: those simnav ships checkpoints for.
+DEFAULT_MODELS = ("lifted", "sim")
+
+
+def cpu_model() -> str:
+    """This host's CPU model name (from /proc/cpuinfo where it exists) and its logical CPU count."""
+    name = platform.processor() or platform.machine()
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.is_file():
+        names = [line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines()
+                 if line.startswith("model name")]
+        name = names[0] if names else name
+    return f"{name} ({os.cpu_count()} CPUs)"
+
+
+def fit_stage(work: Sequence[Mapping[str, float]], ms: Sequence[float], units: Sequence[str]) -> StageModel:
+    """A stage model `fixed_ms + sum ms_per[u] * work[u]` fitted to measured calls, every term non-negative.
+
+    The least-absolute-error fit over every call (`_median_regression`), so a call that a page fault or
+    another process slowed does not tilt it. Units whose work never varies cannot be told apart from
+    the fixed time: with none varying, the whole median time is charged per unit of the first unit, so the model
+    scales with the image size or disparity range it was measured at. A unit whose rate comes out negative is
+    dropped and the rest refitted: work never makes a call faster.
+
+    Args:
+        work: each call's executed work, {counter: count} (simnav.trials.device.UNITS names the counters).
+        ms: each call's wall time (ms).
+        units: the units to fit, from `UNITS`.
+    """
+    y = np.asarray(ms, dtype=float)
+    columns = {u: np.array([w.get(UNITS[u][0], 0) / UNITS[u][1] for w in work], dtype=float) for u in units}
+    varying = [u for u in units if np.ptp(columns[u]) > 0]
+    if not varying:
+        unit = units[0]
+        per_unit = float(np.median(y) / columns[unit][0]) if columns[unit][0] > 0 else 0.0
+        fixed = 0.0 if columns[unit][0] > 0 else float(np.median(y))
+        return _with_error(StageModel(fixed, {unit: per_unit}), work, y)
+    names = list(varying)
+    while True:
+        a = np.column_stack([np.ones(len(y))] + [columns[u] for u in names])
+        coef = _median_regression(a, y)
+        if coef[0] < 0:  # no negative fixed time: through the origin instead
+            coef = np.concatenate([[0.0], _median_regression(a[:, 1:], y)])
+        if not names or not np.any(coef[1:] < 0):
+            break
+        names.pop(int(np.argmin(coef[1:])))
+    return _with_error(StageModel(float(coef[0]), {u: float(c) for u, c in zip(names, coef[1:], strict=True)}),
+                       work, y)
+
+
+def _median_regression(a: np.ndarray, y: np.ndarray, iterations: int = 100) -> np.ndarray:
+    """Coefficients minimising the sum of absolute errors |a @ coef - y| (iteratively reweighted least squares).
+
+    The least-absolute-error line goes through the typical call, where least squares is pulled by the few calls
+    another process or a page fault slowed.
+    """
+    weights = np.ones(len(y))
+    coef = np.zeros(a.shape[1])
+    for _ in range(iterations):
+        root = np.sqrt(weights)[:, None]
+        coef = np.linalg.lstsq(a * root, y * root[:, 0], rcond=None)[0]
+        weights = 1.0 / np.maximum(np.abs(a @ coef - y), 1e-4)
+    return coef
+
+
+def _with_error(model: StageModel, work: Sequence[Mapping[str, float]], ms: np.ndarray) -> StageModel:
+    """`model` with its median absolute error (ms) against the measured calls."""
+    error = float(np.median(np.abs(np.array([model.ms(w) for w in work]) - ms)))
+    return dataclasses.replace(model, error_ms=round(error, 3))
+
+
+def drive_and_collect(world: str, cfg: SimnavConfig, frames: int) -> tuple[list[StereoFrame], list[Odometry],
+                                                                              StageModel]:
+    """Drive `world` with the oracle for up to `frames` ticks; return the frames, odometries and planning model.
+
+    The planning model is fitted on every tick's (rollouts, searches) -> planner_ms.
+    """
+    cfg = with_overrides(cfg, "perception.backend=oracle", "trial.latency=none", "trial.progress=false")
+    agent = StereoDwaAgent(cfg)
+    kept_frames, kept_odometry = [], []
+    work: list[dict[str, float]] = []
+    planner_ms: list[float] = []
+    with open_scene(world, cfg) as scene:
+        loop = TrialLoop(scene, cfg)
+        agent.reset(loop.start, scene.world.spec.goal_xy)
+        for _ in range(frames):
+            frame, odometry, render_ms = loop.observe()
+            step = agent.act(frame, odometry)
+            kept_frames.append(frame)
+            kept_odometry.append(odometry)
+            work.append({"trajectories": step.trajectories, "replans": step.replans})
+            planner_ms.append(step.planner_ms)
+            if loop.apply(frame, odometry, step, 0.0, render_ms) is not None:
+                break
+    return kept_frames, kept_odometry, fit_stage(work, planner_ms, ("trajectories", "replans"))
+
+
+def _perception_work(record: ComputeRecord) -> dict[str, float]:
+    """The work counters of one perception call, as `DeviceProfile.tick_ms` reads them."""
+    return {"macs": record.macs, "active_voxels": sum(record.active_voxels), "pixels": record.pixels,
+            "pixel_disparities": record.pixel_disparities}
+
+
+def calibrate_perception(cfg: SimnavConfig, frames: Sequence[StereoFrame], levels: Sequence[int], repeats: int,
+                         units: Sequence[str]) -> StageModel:
+    """Fit the perception backend `cfg` names: every frame at every level in `levels`, `repeats` times."""
+    perceiver = make_perceiver(cfg)
+    perceiver.infer(frames[0], NUM_LEVELS)  # warm-up: first-call allocations are not a tick's cost
+    work, ms = [], []
+    for frame in frames:
+        for level in levels:
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                _, record = perceiver.infer(frame, level)
+                ms.append((time.perf_counter() - t0) * 1e3)
+                work.append(_perception_work(record))
+    return fit_stage(work, ms, units)
+
+
+def calibrate_mapping(cfg: SimnavConfig, frames: Sequence[StereoFrame], odometry: Sequence[Odometry]) -> StageModel:
+    """Fit `mapping`: the oracle's occupancy of every frame at every level into both costmaps -> ms against voxels."""
+    perceiver = make_perceiver(with_overrides(cfg, "perception.backend=oracle"))
+    start = odometry[0].pose
+    local = Costmap.local(cfg.costmap, (start.x_m, start.y_m))
+    global_map = Costmap.covering(cfg.costmap, np.array([[o.pose.x_m, o.pose.y_m] for o in odometry]))
+    work, ms = [], []
+    for frame, odo in zip(frames, odometry, strict=True):
+        pyramid, _ = perceiver.infer(frame, NUM_LEVELS)
+        robot_xy = np.array([odo.pose.x_m, odo.pose.y_m])
+        for level in range(1, NUM_LEVELS + 1):
+            t0 = time.perf_counter()
+            observation = Observation.from_occupancy(pyramid, frame.world_T_cam, frame.camera, cfg.costmap, level)
+            local.recenter(robot_xy)
+            local.integrate(observation, robot_xy)
+            global_map.integrate(observation)
+            ms.append((time.perf_counter() - t0) * 1e3)
+            work.append({"voxels": len(observation.obstacles_world)})
+    return fit_stage(work, ms, ("kvoxels",))
+
+
+def calibrate_device(cfg: SimnavConfig, name: str, world: str = "office", frames: int = 20, repeats: int = 2,
+                     models: Sequence[str] = DEFAULT_MODELS, description: str = "",
+                     command: str = "") -> DeviceProfile:
+    """Measure every stage on this host and return the profile (see the module docstring).
+
+    Args:
+        cfg: the configuration whose camera, ROI, SGBM, costmap and planner settings are measured.
+        name: the profile's name.
+        world: the world driven for frames.
+        frames: ticks driven (frames measured).
+        repeats: calls per frame and level for the networks.
+        models: network presets to measure (each needs its shipped or configured checkpoint).
+        description: what computer this is; default: this host's CPU and thread count.
+        command: the command line, recorded in the profile's source.
+    """
+    frame_list, odometry, planning = drive_and_collect(world, cfg, frames)
+    stages: dict[str, StageModel] = {"planning": planning}
+    log.info("calibrating mapping on %d frames", len(frame_list))
+    stages["mapping"] = calibrate_mapping(cfg, frame_list, odometry)
+    log.info("calibrating oracle and sgbm")
+    stages["oracle"] = calibrate_perception(with_overrides(cfg, "perception.backend=oracle"), frame_list,
+                                            [NUM_LEVELS], 1, ("megapixels",))
+    stages["sgbm"] = calibrate_perception(with_overrides(cfg, "perception.backend=sgbm"), frame_list,
+                                          [NUM_LEVELS], 1, ("mega_pixel_disparities",))
+    for model in models:
+        log.info("calibrating stereovoxelnet/%s", model)
+        network_cfg = with_overrides(cfg, "perception.backend=stereovoxelnet", f"perception.model={model}",
+                                     "perception.checkpoint=null")
+        stages[f"stereovoxelnet/{model}"] = calibrate_perception(network_cfg, frame_list, range(1, NUM_LEVELS + 1),
+                                                                 repeats, ("gmacs", "kactive_voxels"))
+    # A plug-in reports MACs or pixels, if anything: charge them at the first network's and SGBM's / the
+    # oracle's rates, with no fixed time.
+    plugin_rates = {"mega_pixel_disparities": stages["sgbm"].ms_per["mega_pixel_disparities"],
+                    "megapixels": stages["oracle"].ms_per["megapixels"]}
+    networks = [stages[f"stereovoxelnet/{m}"] for m in models]
+    if networks and "gmacs" in networks[0].ms_per:
+        plugin_rates["gmacs"] = networks[0].ms_per["gmacs"]
+    stages["plugin"] = StageModel(0.0, plugin_rates)
+    host = f"{cpu_model()}, {cfg.perception.threads} thread(s), {platform.python_implementation()} " \
+           f"{platform.python_version()}"
+    today = datetime.date.today().isoformat()
+    source = f"`{command or 'simnav calibrate-device'}` on {host}, {today}; {len(frame_list)} frames of {world}, " \
+             f"camera {cfg.camera.width_px}x{cfg.camera.height_px}"
+    return DeviceProfile(name=name, description=description or host, source=source, stages=stages)
+
+
+def _rounded(value: object) -> object:
+    """Floats to 4 significant digits, for a profile a person can read (the fits are not more precise)."""
+    if isinstance(value, float):
+        return float(f"{value:.4g}")
+    if isinstance(value, dict):
+        return {k: _rounded(v) for k, v in value.items()}
+    return value
+
+
+def write_profile(profile: DeviceProfile, path: Path, written_by: str = "simnav calibrate-device") -> None:
+    """Write `profile` as YAML (through a temporary file and a rename); `written_by` names the command."""
+    header = (f"# Device profile {profile.name}: the simulated compute time of each tick stage "
+              f"(simnav.trials.device).\n# Written by {written_by}; rerun it to refresh.\n")
+    body = yaml.safe_dump(_rounded(profile.to_json()), sort_keys=False, width=110)
+    atomic_write_bytes(path, (header + body).encode())
