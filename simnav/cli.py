@@ -259,7 +259,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     report = evaluate(args.data, args.out, split=args.split, checkpoint=args.checkpoint, num=args.num,
                       skip_bad=args.skip_bad, sgbm=cfg.perception.sgbm, threads=cfg.perception.threads,
                       allow_incomplete=args.allow_incomplete, progress=not args.no_progress,
-                      perception=args.perception, cfg=cfg)
+                      perception=args.perception, cfg=cfg, decoders=args.decoders)
     print((report.out_dir / "results.md").read_text())
     print(f"wrote {report.out_dir / 'results.md'} and {report.out_dir / 'results.json'}")
     return 0
@@ -384,6 +384,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--skip-bad", action="store_true", help="skip (and list) missing or corrupted samples")
     ev.add_argument("--allow-incomplete", action="store_true", help="read a dataset still being generated")
     ev.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ev.add_argument("--decoders", nargs="+", default=["dense", "sparse"], metavar="MODE",
+                    help="network decoders to score: dense and/or sparse (default both; sparse is what trials run, "
+                         "dense costs several times more)")
     ev.add_argument("--perception", action="append", default=[], metavar="SPEC",
                     help="also score this backend: a plug-in package.module:callable or path/to/file.py[:callable] "
                          "(its perception.options and perception.checkpoint from --set), or oracle; repeatable")

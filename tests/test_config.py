@@ -96,7 +96,7 @@ def _presets(dirs: set[str]) -> list[Path]:
 
 
 def test_every_preset_folder_has_a_loader():
-    known = SIMNAV_PRESET_DIRS | {"models", "sweeps", "training", "tune"}
+    known = SIMNAV_PRESET_DIRS | {"devices", "models", "sweeps", "training", "tune"}
     assert {p.name for p in configs_dir().iterdir() if p.is_dir()} <= known
 
 
@@ -126,6 +126,13 @@ def test_every_training_preset_loads(preset: Path):
     from simnav.training.config import load_training_config
 
     load_training_config([preset])
+
+
+@pytest.mark.parametrize("preset", _presets({"devices"}), ids=lambda p: p.stem)
+def test_every_device_profile_loads(preset: Path):
+    from simnav.trials.device import load_device_profile
+
+    assert load_device_profile(preset.stem).name == preset.stem
 
 
 @pytest.mark.parametrize("preset", _presets({"tune"}), ids=lambda p: p.stem)

@@ -1,8 +1,8 @@
 # Closed loop with the lifted StereoVoxelNet (configs/models/lifted.yaml, its shipped checkpoint
 # simnav/weights/stereovoxelnet-lifted.pt) on the worlds of barn-perception.yaml (20 BARN worlds and the three
-# shipped ones), one seed, BARN protocol, measured latency, every level every tick (always-full), every tick
-# scored against the true depth: its row compares with barn-perception's oracle and SGBM rows and with
-# barn-network's paper network.
+# shipped ones), one seed, BARN protocol, device latency (configs/devices/project-machine.yaml), every level
+# every tick (always-full), every tick scored against the true depth: its row compares with barn-perception's
+# oracle and SGBM rows and with barn-network's paper network.
 #   simnav sweep configs/sweeps/barn-lifted.yaml --workers 2
 name: barn-lifted
 configs: [../trials/barn.yaml]

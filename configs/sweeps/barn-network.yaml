@@ -1,6 +1,7 @@
 # Closed loop with the shipped StereoVoxelNet checkpoint on the worlds of barn-perception.yaml (20 BARN worlds and
-# the three shipped ones), one seed, BARN protocol, measured latency, every level every tick (always-full), so
-# its rows compare with that sweep's oracle and SGBM rows; every tick scored against the true depth.
+# the three shipped ones), one seed, BARN protocol, device latency (configs/devices/project-machine.yaml), every
+# level every tick (always-full), so its rows compare with that sweep's oracle and SGBM rows; every tick scored
+# against the true depth.
 #   simnav sweep configs/sweeps/barn-network.yaml --workers 2
 name: barn-network
 configs: [../trials/barn.yaml]

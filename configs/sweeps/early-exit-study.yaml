@@ -1,5 +1,5 @@
 # The early-exit study: StereoVoxelNet (the shipped checkpoint) with three early-exit policies on the 20 BARN
-# worlds of barn-perception.yaml x 3 seeds, BARN protocol, measured latency:
+# worlds of barn-perception.yaml x 3 seeds, BARN protocol, device latency (configs/devices/project-machine.yaml):
 #   always-full  every level every tick (what the paper's own robot node did)
 #   paper        the paper's rule: one level finer when the near region holds an obstacle, one coarser when not
 #   motion       the hysteresis levels, and a new perception tick only once the robot has driven 0.1 m (an

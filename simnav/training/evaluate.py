@@ -58,6 +58,8 @@ LABELS = {"sgbm": "SGBM pipeline (OpenCV StereoSGBM)", "network_dense": "StereoV
           "network_sparse": "StereoVoxelNet, sparse decoder", "prior": "Constant prior (no images; reference)"}
 #: The methods that look at the images; the shared-frames CD is taken where all of their clouds are non-empty.
 IMAGE_METHODS = ("sgbm", "network_dense", "network_sparse")
+#: The network decoders `simnav eval` can score.
+DECODERS = ("dense", "sparse")
 #: Training samples (spread evenly over the train split) the constant prior is fitted on.
 PRIOR_SAMPLES = 300
 #: What an evaluation writes; its folder holds these and nothing else (it is replaced whole).
@@ -179,7 +181,8 @@ def network_perceiver(checkpoint: Path, camera: CameraModel, mode: str, root: Pa
 def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", checkpoint: Path | str | None = None,
              num: int | None = None, skip_bad: bool = False, sgbm: SgbmConfig | None = None, threads: int = 2,
              threshold: float = 0.5, allow_incomplete: bool = False, progress: bool = False,
-             perception: Sequence[str] = (), cfg: SimnavConfig | None = None) -> EvalReport:
+             perception: Sequence[str] = (), cfg: SimnavConfig | None = None,
+             decoders: Sequence[str] = DECODERS) -> EvalReport:
     """Run SGBM, the network (dense and sparse) and any `perception` backends on the same frames; write the table.
 
     Args:
@@ -198,6 +201,8 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
         perception: more backends for the table: plug-in specs or `oracle` (see the module docstring).
         cfg: the config those backends are built from (default: simnav's defaults); its camera and ROI are
             replaced by the dataset's.
+        decoders: the network decoders to score, "dense" and/or "sparse" (the sparse one is what trials run;
+            the dense one costs several times more on fine levels). The shared-frames CD is over SGBM and these.
 
     Raises:
         DatasetError: not a dataset, empty split, a bad sample (unless skip_bad).
@@ -223,11 +228,16 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
         check_backend(backend)
         if backend in ("sgbm", "stereovoxelnet"):
             raise ConfigError(f"--perception {backend}: already a row of the table; pass plug-ins or oracle")
+    if not decoders or set(decoders) - set(DECODERS):
+        raise ConfigError(f"--decoders {' '.join(decoders)}: choose one or both of {', '.join(DECODERS)}")
     torch.set_num_threads(threads)
-    dense, params = network_perceiver(path, camera, "dense", root, calib, grid)
-    sparse, _ = network_perceiver(path, camera, "sparse", root, calib, grid)
-    perceivers: dict[str, Perceiver] = {"sgbm": SgbmPerceiver(grid, sgbm or SgbmConfig()),
-                                        "network_dense": dense, "network_sparse": sparse}
+    perceivers: dict[str, Perceiver] = {"sgbm": SgbmPerceiver(grid, sgbm or SgbmConfig())}
+    networks: dict[str, StereoVoxelNetPerceiver] = {}
+    params = 0
+    for mode in DECODERS:
+        if mode in decoders:
+            networks[f"network_{mode}"], params = network_perceiver(path, camera, mode, root, calib, grid)
+    perceivers.update(networks)
     labels = dict(LABELS)
     extra = extra_perceivers(perception, cfg if cfg is not None else SimnavConfig(), calib, camera, grid, threads)
     for key, (label, perceiver) in extra.items():
@@ -252,7 +262,7 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
             continue
         if not warmed:
             # The first call of each network pays for lazy allocations and kernel selection: not a frame's cost.
-            for name in ("network_dense", "network_sparse", *extra):
+            for name in (*networks, *extra):
                 perceivers[name].infer(frame, NUM_LEVELS)
             warmed = True
         for name, perceiver in perceivers.items():
@@ -264,12 +274,12 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
     if evaluated == 0:
         raise DatasetError(f"dataset {root}: no frame of the {split} split could be read; first error: "
                            f"{skipped[0]['error'] if skipped else 'none'}")
-    architecture = sparse.model.config.architecture
+    architecture = next(iter(networks.values())).model.config.architecture
     labels = {name: (label.replace("StereoVoxelNet", f"StereoVoxelNet ({architecture})")
                      if name.startswith("network") else label) for name, label in labels.items()}
     methods = {name: {"label": labels[name], **tallies[name].summary(),
                       "parameters": params if name.startswith("network") else None} for name in perceivers}
-    shared_counts, shared_cd = shared_frames_cd(tallies, IMAGE_METHODS)
+    shared_counts, shared_cd = shared_frames_cd(tallies, [m for m in IMAGE_METHODS if m in perceivers])
     for name, values in shared_cd.items():
         for level, value in zip(methods[name]["levels"], values, strict=True):
             level["cd_shared_m2"] = value

@@ -313,6 +313,14 @@ def test_eval_writes_the_table(dataset: Path, trained: Path, tmp_path: Path) -> 
     md = (out / "results.md").read_text()
     assert "SGBM" in md and "dense decoder" in md and "sparse decoder" in md and "| 4 | 64^3 |" in md
     assert "Constant prior" in md and "CD, shared frames" in md
+    # The sparse decoder alone (what trials run): the same sparse figures, no dense row.
+    evaluate(dataset, out, split="test", checkpoint=weights, num=2, decoders=("sparse",))
+    sparse_only = json.loads((out / "results.json").read_text())
+    assert set(sparse_only["methods"]) == {"sgbm", "network_sparse", "prior"}
+    assert [lv["iou"] for lv in sparse_only["methods"]["network_sparse"]["levels"]] == \
+        [lv["iou"] for lv in results["methods"]["network_sparse"]["levels"]]
+    with pytest.raises(ConfigError, match="--decoders octree: choose one or both of dense, sparse"):
+        evaluate(dataset, tmp_path / "e2", split="test", checkpoint=weights, num=2, decoders=("octree",))
 
 
 def test_shared_frames_cd_compares_methods_on_the_same_frames() -> None:
