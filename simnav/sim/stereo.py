@@ -22,6 +22,7 @@ import pybullet as p
 from simnav.config import CameraMountConfig
 from simnav.errors import SimnavError
 from simnav.sim.client import renderer_flag
+from simnav.sim.parity import match_tiny
 from simnav.sim.sensor_model import SensorModel
 from simnav.types import CameraModel, Lighting, StereoFrame
 
@@ -147,7 +148,7 @@ class StereoRig:
     """
 
     def __init__(self, client: int, camera: CameraModel, mount: CameraMountConfig, sensor: SensorModel | None = None,
-                 renderer: str = "tiny", lighting: Lighting | None = None) -> None:
+                 renderer: str = "tiny", lighting: Lighting | None = None, match_tiny_renderer: bool = True) -> None:
         """Set up the rig.
 
         Args:
@@ -159,6 +160,9 @@ class StereoRig:
                 client's: once `connect(renderer="egl")` has loaded the plugin, pybullet renders with it whatever
                 flag is passed, and the two rasterisers sample pixels half a pixel apart.
             lighting: light direction and shading; None uses `Lighting()`.
+            match_tiny_renderer: for "egl", reshade each image to TinyRenderer's light model and background
+                (`simnav.sim.parity.match_tiny`) so the two renderers give the same images within the tolerance
+                of docs/results/renderers.md; False returns the plugin's raw images. No effect for "tiny".
 
         Raises:
             SimnavError: for invalid intrinsics or an unknown renderer.
@@ -175,6 +179,7 @@ class StereoRig:
         self.left_T_right = np.eye(4)
         self.left_T_right[0, 3] = camera.baseline_m
         self.projection = projection_matrix(camera, renderer)
+        self.match_tiny_renderer = bool(match_tiny_renderer) and renderer == "egl"
 
     def set_lighting(self, lighting: Lighting) -> None:
         """Use `lighting` for the following renders (the lighting randomisation hook)."""
@@ -210,9 +215,16 @@ class StereoRig:
         # cv2 drops the alpha channel about 5x faster than a numpy slice-and-copy.
         left_rgb = cv2.cvtColor(left.rgba, cv2.COLOR_RGBA2RGB)
         right_rgb = cv2.cvtColor(right.rgba, cv2.COLOR_RGBA2RGB)
+        depth = depth_from_buffer(left.depth_buffer, self.camera.near_m, self.camera.far_m)
+        if self.match_tiny_renderer:
+            # Before the sensor model: it stands for the camera, which sees the scene TinyRenderer would draw.
+            left_rgb = match_tiny(left_rgb, depth, left.segmentation >= 0, self.camera, world_T_cam, self.lighting)
+            right_depth = depth_from_buffer(right.depth_buffer, self.camera.near_m, self.camera.far_m)
+            # The right eye has no segmentation mask; EGL leaves the depth buffer at exactly 1 where nothing was hit.
+            right_rgb = match_tiny(right_rgb, right_depth, right.depth_buffer < 1.0, self.camera,
+                                   world_T_cam @ self.left_T_right, self.lighting)
         if self.sensor is not None:
             left_rgb, right_rgb = self.sensor.apply(left_rgb, right_rgb)
-        depth = depth_from_buffer(left.depth_buffer, self.camera.near_m, self.camera.far_m)
         # Pixels that hit nothing read the far plane exactly (the buffer is 1 there; rounding can leave it a hair
         # off), so the "far where nothing was hit" contract holds bit-exactly.
         np.copyto(depth, np.float32(self.camera.far_m), where=left.segmentation < 0)
