@@ -55,6 +55,39 @@ def spec(default: Any = dataclasses.MISSING, *, ge: float | None = None, gt: flo
 MAX_FOV_DEG = 170.0
 
 
+#: The renderer-parity contract images are made under (docs/results/renderers.md). TinyRenderer's look is the
+#: reference; the EGL renderer's images are reshaded to it (simnav.sim.parity). Under one version, images of the
+#: same world, pose and lighting from the two renderers differ by at most RENDER_PARITY_TOLERANCE_GREY (mean
+#: absolute difference over the image, 8-bit grey levels; tests/sim/test_parity.py measures it). A change to
+#: either renderer's look that breaks that gets a new version.
+RENDER_PARITY = "tiny-look/1"
+#: Mean absolute image difference (8-bit grey levels) the two renderers stay within under RENDER_PARITY. Most of
+#: what remains is texture filtering: EGL samples textures trilinearly, TinyRenderer takes the nearest texel.
+RENDER_PARITY_TOLERANCE_GREY = 8.0
+
+
+def renderer_parity(renderer: str, parity: str | None = None) -> str | None:
+    """The parity contract images of `renderer` were made under, given what their record says (`parity`).
+
+    Records written before the contract existed say nothing: TinyRenderer's images were the reference look
+    already, EGL's were the plugin's raw images (no contract).
+    """
+    if parity:
+        return parity
+    return RENDER_PARITY if renderer == "tiny" else None
+
+
+def renderers_agree(renderer_a: str, parity_a: str | None, renderer_b: str, parity_b: str | None) -> bool:
+    """Whether images from two records may stand in for each other: the same renderer, or parity holds.
+
+    Parity holds when both records were made under today's contract (RENDER_PARITY): then the two renderers'
+    images differ by at most RENDER_PARITY_TOLERANCE_GREY on the same scene.
+    """
+    if renderer_a == renderer_b:
+        return True
+    return renderer_parity(renderer_a, parity_a) == renderer_parity(renderer_b, parity_b) == RENDER_PARITY
+
+
 @dataclass(frozen=True)
 class CameraConfig:
     """Intrinsics of the ZED2-like rectified stereo pair and its renderer.
@@ -73,7 +106,10 @@ class CameraConfig:
     baseline_m: float = spec(0.12, gt=0.0, le=2.0)
     near_m: float = spec(0.05, gt=0.0, doc="near clip plane (m); 0 gives NaN depth in pybullet")
     far_m: float = spec(20.0, gt=0.0, le=1000.0, doc="far clip plane (m); depth is far_m where nothing is hit")
-    renderer: str = spec("tiny", choices=("tiny", "egl"))
+    renderer: str = spec("tiny", choices=("auto", "tiny", "egl"),
+                         doc="tiny: TinyRenderer (CPU, one thread); egl: pybullet's EGL plugin, its images matched "
+                             "to TinyRenderer's (docs/results/renderers.md); auto: egl where its plugin loads, "
+                             "else tiny. A run records the renderer it used, never auto")
 
     def __post_init__(self) -> None:
         # A pinhole camera sees less than 180 degrees; past 170 the renderer's images are meaningless.

@@ -34,7 +34,7 @@ import cv2
 import numpy as np
 import yaml
 
-from simnav.config import SimnavConfig, first_difference, save_config, to_dict
+from simnav.config import RENDER_PARITY, SimnavConfig, first_difference, save_config, to_dict
 from simnav.data.layout import (
     CALIB,
     CONFIG,
@@ -160,6 +160,7 @@ def calibration(cfg: SimnavConfig) -> dict[str, Any]:
         "baseline_m": camera.baseline_m,
         "image_size_px": [camera.width_px, camera.height_px],
         "renderer": cfg.camera.renderer,
+        "renderer_parity": RENDER_PARITY,
         "frames": "camera: OpenCV optical of the left eye (x right, y down, z forward); the right eye is the left "
                   "moved baseline_m along +x; world/robot: x forward, y left, z up",
         "disparity": {"dtype": "uint16", "scale": DISPARITY_SCALE, "invalid": 0,
@@ -472,6 +473,11 @@ def generate_dataset(cfg: SimnavConfig, out_dir: Path | str, workers: int = 1, p
     """
     if workers < 1:
         raise DatasetError(f"--workers must be >= 1, got {workers}")
+    from simnav.sim.scene import resolved_renderer_config
+
+    # "auto" becomes the renderer it picks here, before the folder check, config.yaml and calib.json: the dataset
+    # records the renderer that drew it, and a resume with "auto" on the same machine matches it.
+    cfg = resolved_renderer_config(cfg)
     root = Path(out_dir)
     target = cfg.data.num_samples
     _prepare_folder(root, cfg)

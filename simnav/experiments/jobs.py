@@ -122,6 +122,11 @@ def check_finished_trials(spec: SweepSpec, jobs: Sequence[TrialJob]) -> None:
             stale.append(f"{folder}: {exc}")
             continue
         now = _keys_of(to_dict(job.config()), there)
+        if now.get("camera", {}).get("renderer") == "auto":
+            # A trial records the renderer "auto" picked; compare with what "auto" picks on this machine now.
+            from simnav.sim.client import resolve_renderer
+
+            now["camera"]["renderer"] = resolve_renderer("auto")
         for cfg in (there, now):
             cfg.get("perception", {}).pop("threads", None)
         diff = first_difference(there, now)

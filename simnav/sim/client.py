@@ -6,6 +6,7 @@ live in one process without seeing each other's bodies.
 
 from __future__ import annotations
 
+import functools
 import logging
 import pkgutil
 
@@ -16,6 +17,8 @@ from simnav.errors import SimnavError
 log = logging.getLogger(__name__)
 
 RENDERERS = ("tiny", "egl")
+#: What `camera.renderer` may say: a renderer, or "auto" (EGL where its plugin loads, else TinyRenderer).
+RENDERER_CHOICES = ("auto", *RENDERERS)
 
 
 def renderer_flag(renderer: str) -> int:
@@ -25,6 +28,41 @@ def renderer_flag(renderer: str) -> int:
     if renderer == "egl":
         return p.ER_BULLET_HARDWARE_OPENGL
     raise SimnavError(f"unknown renderer {renderer!r}; choose one of {', '.join(RENDERERS)}")
+
+
+def resolve_renderer(renderer: str) -> str:
+    """The renderer that `renderer` names: "tiny" and "egl" as they are, "auto" as `auto_renderer()`.
+
+    Raises:
+        SimnavError: for a name that is neither a renderer nor "auto".
+    """
+    if renderer == "auto":
+        return auto_renderer()
+    renderer_flag(renderer)
+    return renderer
+
+
+@functools.cache
+def auto_renderer() -> str:
+    """The renderer "auto" stands for: "egl" where pybullet's EGL plugin loads, else "tiny" (logged once).
+
+    Whether the plugin loads is a fact of the machine, so it is probed once per process (a throw-away DIRECT client)
+    and remembered: a sweep or a data generator resolving "auto" for every trial or world pays for one probe and
+    says once which renderer it picked.
+    """
+    client = p.connect(p.DIRECT)
+    if client < 0:
+        raise SimnavError("could not open a pybullet DIRECT client")
+    try:
+        _load_egl(client)
+    except SimnavError as exc:
+        log.info("camera.renderer auto: using tiny (TinyRenderer): %s", exc)
+        return "tiny"
+    finally:
+        p.disconnect(physicsClientId=client)
+    log.info("camera.renderer auto: using egl (the EGL renderer plugin loads; images are matched to "
+             "TinyRenderer's, docs/results/renderers.md)")
+    return "egl"
 
 
 def _load_egl(client: int) -> None:
@@ -48,6 +86,8 @@ def connect(renderer: str = "tiny", gravity_mps2: float = 9.81, physics_rate_hz:
     Args:
         renderer: "tiny" (CPU TinyRenderer, the default) or "egl" (loads the EGL plugin for hardware OpenGL).
             With the plugin loaded every getCameraImage in this client uses it, whatever renderer flag it gets.
+            "auto" is not accepted here: resolve it first (`resolve_renderer`) so the caller knows, and records,
+            which renderer the client has.
         gravity_mps2: gravity magnitude along -z (m/s^2).
         physics_rate_hz: physics steps per simulated second; the timestep is 1 / rate.
         solver_iterations: constraint solver iterations per step.

@@ -8,9 +8,9 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
-from simnav.config import SimnavConfig
+from simnav.config import SimnavConfig, replace
 from simnav.errors import PoseError
-from simnav.sim.client import connect, disconnect
+from simnav.sim.client import connect, disconnect, resolve_renderer
 from simnav.sim.contacts import CollisionMonitor, bodies_touching
 from simnav.sim.robot import JackalRobot
 from simnav.sim.sensor_model import SensorModel
@@ -27,7 +27,11 @@ _STREAMS = ("world", "sensor", "spare")
 
 @dataclass
 class Scene:
-    """Everything that lives in one physics client. Close it (or use it as a context manager) when done."""
+    """Everything that lives in one physics client. Close it (or use it as a context manager) when done.
+
+    `config` is the configuration the scene was opened with, `camera.renderer` resolved ("auto" replaced by the
+    renderer it picked): save this one, so a rerun renders exactly the same way.
+    """
 
     client: int
     config: SimnavConfig
@@ -68,18 +72,26 @@ def check_pose_in_bounds(spec: WorldSpec, pose: Pose2D) -> None:
                         f"x in [{xmin:g}, {xmax:g}], y in [{ymin:g}, {ymax:g}]; pick a pose inside")
 
 
+def resolved_renderer_config(cfg: SimnavConfig) -> SimnavConfig:
+    """`cfg` with `camera.renderer` "auto" replaced by the renderer it picks on this machine (else unchanged)."""
+    renderer = resolve_renderer(cfg.camera.renderer)
+    return cfg if renderer == cfg.camera.renderer else replace(cfg, camera={"renderer": renderer})
+
+
 def open_scene(world: str | WorldSpec, cfg: SimnavConfig, pose: Pose2D | None = None) -> Scene:
     """Build a world, place the robot and mount the stereo rig in a new pybullet client.
 
     Args:
         world: a world source ("office", "barn:3", "random:cluttered:7", a path) or a resolved WorldSpec.
-        cfg: the resolved configuration; `cfg.seed` seeds texture randomisation and the sensor model.
+        cfg: the resolved configuration; `cfg.seed` seeds texture randomisation and the sensor model. A
+            `camera.renderer` of "auto" is resolved here; `Scene.config` holds the resolved configuration.
         pose: where to place the robot; the world's start pose when None.
 
     Raises:
         WorldError: the world cannot be resolved or built.
         PoseError: the pose is outside the world or the robot would overlap an obstacle there.
     """
+    cfg = resolved_renderer_config(cfg)
     spec = resolve_world(world) if isinstance(world, str) else world
     pose = spec.start if pose is None else pose
     check_pose_in_bounds(spec, pose)

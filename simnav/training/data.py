@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import random
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -17,12 +18,15 @@ import numpy as np
 import torch
 from torch.utils.data import ConcatDataset, DataLoader, Dataset, Sampler
 
-from simnav.data.layout import DATASET_INFO, DatasetError
+from simnav.config import renderer_parity, renderers_agree
+from simnav.data.layout import CALIB, DATASET_INFO, DatasetError
 from simnav.errors import ConfigError
 from simnav.perception.stereovoxelnet import StereoVoxelNetConfig, input_scale
-from simnav.training.sim_dataset import SimStereoDataset
+from simnav.training.sim_dataset import SimStereoDataset, calib_renderer
 from simnav.types import CameraModel
 from simnav.voxels import VoxelGridSpec
+
+log = logging.getLogger(__name__)
 
 
 def calib_camera(calib: dict[str, Any]) -> CameraModel:
@@ -102,8 +106,41 @@ def dataset_fingerprint(root: Path | str, ids: list[str]) -> dict[str, Any]:
         info = json.loads((root / DATASET_INFO).read_text())
     except (OSError, ValueError):
         info = {}
+    try:
+        calib = json.loads((root / CALIB).read_text())
+    except (OSError, ValueError):
+        calib = {}
+    renderer, parity = calib_renderer(calib)
     return {"root": str(root.resolve()), "config_sha256": str(info.get("config_sha256", "")),
-            "num_samples": len(ids), "ids_sha256": hashlib.sha256("\n".join(ids).encode()).hexdigest()}
+            "num_samples": len(ids), "ids_sha256": hashlib.sha256("\n".join(ids).encode()).hexdigest(),
+            "renderer": renderer, "renderer_parity": parity}
+
+
+def trained_renderers(extra: dict[str, Any]) -> list[tuple[str, str | None]]:
+    """(renderer, parity) of each dataset a checkpoint was trained on, from its metadata; [] when unrecorded.
+
+    Checkpoints exported before the renderer was recorded say nothing; their datasets were all TinyRenderer's.
+    """
+    dataset = extra.get("dataset") or {}
+    parts = dataset.get("datasets", [dataset]) if isinstance(dataset, dict) else []
+    return [(str(part["renderer"]), renderer_parity(str(part["renderer"]), part.get("renderer_parity")))
+            for part in parts if isinstance(part, dict) and "renderer" in part]
+
+
+def renderer_warning(extra: dict[str, Any], calib: dict[str, Any], checkpoint: Path | str, root: Path | str) -> str:
+    """A warning when a checkpoint trained on one renderer meets a dataset of the other without parity; else "".
+
+    Parity (simnav.config.renderers_agree) holds when both sides were made under today's RENDER_PARITY contract.
+    """
+    renderer, parity = calib_renderer(calib)
+    trained = trained_renderers(extra) or [("tiny", renderer_parity("tiny"))]
+    others = sorted({f"{r} ({p or 'no parity contract'})" for r, p in trained
+                     if not renderers_agree(r, p, renderer, parity)})
+    if not others:
+        return ""
+    return (f"checkpoint {checkpoint} was trained on images of renderer {', '.join(others)}; dataset {root} was "
+            f"drawn by {renderer} ({parity or 'no parity contract'}): the two renderers' images are not known to "
+            f"agree (docs/results/renderers.md), so scores may reflect the renderer as much as the network")
 
 
 def datasets_fingerprint(roots: Sequence[Path | str], ids: Sequence[list[str]]) -> dict[str, Any]:
@@ -115,6 +152,12 @@ def datasets_fingerprint(roots: Sequence[Path | str], ids: Sequence[list[str]]) 
     parts = [dataset_fingerprint(root, part_ids) for root, part_ids in zip(roots, ids, strict=True)]
     if len(parts) == 1:
         return parts[0]
+    first = parts[0]
+    for part in parts[1:]:
+        if not renderers_agree(first["renderer"], first["renderer_parity"], part["renderer"],
+                               part["renderer_parity"]):
+            log.warning("training on datasets of two renderers without parity: %s (%s) and %s (%s)",
+                        first["root"], first["renderer"], part["root"], part["renderer"])
     joined = "\n".join(part["ids_sha256"] for part in parts)
     return {"datasets": parts, "num_samples": sum(part["num_samples"] for part in parts),
             "ids_sha256": hashlib.sha256(joined.encode()).hexdigest()}

@@ -47,8 +47,17 @@ from simnav.perception.metrics import evaluate_pyramid
 from simnav.perception.network_backend import StereoVoxelNetPerceiver, shipped_checkpoint
 from simnav.perception.sgbm import SgbmPerceiver
 from simnav.perception.stereovoxelnet import load_checkpoint
-from simnav.training.data import calib_camera, calib_grid, check_dataset_fits, open_split, subset_indices
+from simnav.training.data import (
+    calib_camera,
+    calib_grid,
+    check_dataset_fits,
+    open_split,
+    renderer_warning,
+    subset_indices,
+    trained_renderers,
+)
 from simnav.training.prior import OccupancyPrior
+from simnav.training.sim_dataset import calib_renderer
 from simnav.types import CameraModel, StereoFrame
 from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec
 
@@ -226,6 +235,10 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
     torch.set_num_threads(threads)
     dense, params = network_perceiver(path, camera, "dense", root, calib, grid)
     sparse, _ = network_perceiver(path, camera, "sparse", root, calib, grid)
+    ckpt_extra = load_checkpoint(path).extra
+    renderer_mismatch = renderer_warning(ckpt_extra, calib, path, root)
+    if renderer_mismatch:
+        log.warning("%s", renderer_mismatch)
     perceivers: dict[str, Perceiver] = {"sgbm": SgbmPerceiver(grid, sgbm or SgbmConfig()),
                                         "network_dense": dense, "network_sparse": sparse}
     labels = dict(LABELS)
@@ -276,12 +289,15 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
     if prior is not None:
         methods["prior"]["fit"] = {"train_samples": prior.samples, "fractions": list(prior.fractions),
                                    "train_iou": list(prior.fit_iou)}
-    ckpt_extra = load_checkpoint(path).extra
     results = {
         "dataset": str(root.resolve()), "split": split, "frames": evaluated, "requested_frames": len(ids),
         "skipped": skipped, "checkpoint": str(path.resolve()),
         "checkpoint_training": {k: ckpt_extra.get(k) for k in ("step", "epoch", "samples_seen", "command")
                                 if k in ckpt_extra},
+        "renderer": {"dataset": dict(zip(("renderer", "parity"), calib_renderer(calib), strict=True)),
+                     "checkpoint_training": [dict(zip(("renderer", "parity"), rp, strict=True))
+                                             for rp in trained_renderers(ckpt_extra)],
+                     "warning": renderer_mismatch},
         "cd_shared_frames": shared_counts, "threshold": threshold, "threads": threads,
         "sgbm": to_dict(sgbm or SgbmConfig()),
         "perception": {key: {"backend": backend, "options": to_dict(cfg.perception.options) if cfg else {}}

@@ -23,6 +23,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from simnav.config import renderer_parity
 from simnav.data.layout import (
     CALIB,
     DEPTH_SCALE_PER_M,
@@ -42,6 +43,16 @@ from simnav.perception.stereovoxelnet.network import fit_to_input, normalize_ima
 log = logging.getLogger(__name__)
 
 
+def calib_renderer(calib: dict[str, Any]) -> tuple[str, str | None]:
+    """(renderer, parity contract) that a dataset's calib.json records (simnav.config.renderer_parity).
+
+    Datasets made before the contract carry no `renderer_parity`: TinyRenderer's then count as today's reference
+    look, EGL's as raw plugin images (None).
+    """
+    renderer = str(calib.get("renderer", "tiny"))
+    return renderer, renderer_parity(renderer, calib.get("renderer_parity"))
+
+
 class SimStereoDataset(Dataset):
     """Samples of one split (or all) of a simnav stereo dataset.
 
@@ -50,6 +61,8 @@ class SimStereoDataset(Dataset):
         split: "train", "val", "test" or "all".
         ids: sample ids in the order items are served.
         calib: the parsed calib.json.
+        renderer: "tiny" or "egl", the renderer that drew the images.
+        renderer_parity: the renderer-parity contract they were made under, or None (see `calib_renderer`).
         n_voxels: finest grid size (voxels per side).
         bad_samples: id -> error message of every sample skipped so far (in this process), with on_error="skip".
     """
@@ -85,6 +98,7 @@ class SimStereoDataset(Dataset):
         try:
             self.calib: dict[str, Any] = json.loads((self.root / CALIB).read_text())
             self.n_voxels = int(self.calib["roi"]["n_voxels"])
+            self.renderer, self.renderer_parity = calib_renderer(self.calib)
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise DatasetError(f"{self.root / CALIB}: missing or unreadable ({exc.__class__.__name__})") from None
         splits = SPLITS if split == "all" else (split,)

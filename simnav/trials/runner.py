@@ -88,6 +88,8 @@ def _run_into(spec: WorldSpec, cfg: SimnavConfig, out_dir: Path, video: bool, ag
         if scene.world.distance_xy(np.asarray([spec.goal_xy], dtype=float))[0] <= 0.0:
             raise PoseError(f"goal {spec.goal_xy} of world '{spec.name}' lies inside an obstacle; move the goal")
         obstacles, extent = ground_truth_grid(scene.world.distance_xy, spec.bounds_xy)
+        # The scene's config: camera.renderer resolved, so the record says which renderer ran.
+        cfg = scene.config
         save_config(cfg, out_dir / "config.yaml")
         writer = StepWriter(out_dir / "steps.csv")
         clip = TrialVideo(out_dir / "trial.mp4", cfg.trial.control_rate_hz, obstacles, extent) if video else None

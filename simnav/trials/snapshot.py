@@ -100,6 +100,7 @@ def render_snapshot(world: str, out_dir: Path | str, cfg: SimnavConfig, pose: Po
     perceivers = [make_perceiver(replace(cfg, perception=replace(cfg.perception, backend=b))) for b in backends]
     spec_grid = cfg.occupancy.grid()
     with open_scene(world, cfg, pose) as scene:
+        cfg = scene.config  # camera.renderer resolved: the saved config names the renderer that drew the images
         frame = scene.render()
         visible = visible_occupancy(frame, spec_grid)
         geometry = geometry_occupancy(scene.world, frame.world_T_cam, spec_grid)
