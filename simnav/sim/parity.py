@@ -66,7 +66,8 @@ def camera_normals(depth_m: np.ndarray, camera: CameraModel) -> tuple[np.ndarray
     is proportional to (gx, gy, -(gx x + gy y + z)) with gx = fx dz/du and gy = fy dz/dv, which points at the camera
     (its dot product with P is -z^2). Each derivative is the forward or the backward difference, whichever is
     smaller, so a pixel beside an object's edge uses the surface it lies on, not the jump to what is behind.
-    Planar surfaces get their exact normal; curved meshes the normal of the facet under the pixel.
+    One-sided differences are first-order: a plane seen at a slant gets its normal to about 0.01 (less than half
+    a grey level of shading); curved meshes get the normal of the facet under the pixel.
 
     Args:
         depth_m: (H, W) z-depth (m).
