@@ -33,7 +33,7 @@ def test_defaults_are_valid_and_resolve_camera():
         ("camera.fx_px=0", "camera.fx_px: must be > 0"),
         ("camera.near_m=0", "camera.near_m: must be > 0"),
         ("camera.bogus=1", "camera.bogus: unknown key; allowed keys are"),
-        ("camera.renderer=opengl", "camera.renderer: must be one of tiny, egl"),
+        ("camera.renderer=opengl", "camera.renderer: must be one of auto, tiny, egl"),
         ("camera.width_px=3.5", "camera.width_px: expected an integer"),
         ("robot.max_v_mps=3", "robot.max_v_mps: must be <= 2.0"),
         ("occupancy.n_voxels=48", "occupancy.n_voxels: must be one of"),
