@@ -10,6 +10,14 @@ differs.
 
     python benchmarks/render.py            # full run
     python benchmarks/render.py --quick    # a few frames per configuration
+
+`--parity` instead compares the renderers on one world: EGL (its raw plugin images, and reshaded to TinyRenderer's
+look, the default) against TinyRenderer at 448x256, the same poses interleaved, sensor model off: ms per stereo
+pair (`StereoRig.render`) and the mean absolute difference to TinyRenderer's images (left and right eye, 8-bit grey
+levels), with the machine and its load. `--figure PATH` also writes the first pose side by side (TinyRenderer,
+EGL, their absolute difference x4) as a PNG.
+
+    python benchmarks/render.py --parity --world barn:1 --figure docs/figures/renderer-parity.png
 """
 
 from __future__ import annotations
@@ -27,13 +35,25 @@ import cv2
 import numpy as np
 import pybullet as p
 
-from simnav.config import CameraConfig, CameraMountConfig, RobotConfig, SensorConfig
+from simnav.config import (
+    RENDER_PARITY_TOLERANCE_GREY,
+    CameraConfig,
+    CameraMountConfig,
+    RobotConfig,
+    SensorConfig,
+    SimnavConfig,
+    replace,
+)
 from simnav.errors import SimnavError
 from simnav.sim.client import connect, disconnect
 from simnav.sim.robot import JackalRobot
+from simnav.sim.scene import Scene, open_scene
 from simnav.sim.sensor_model import SensorModel
 from simnav.sim.stereo import StereoRig
-from simnav.types import Lighting, Pose2D, Twist
+from simnav.types import Lighting, Pose2D, StereoFrame, Twist
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import load, machine, markdown_table  # noqa: E402
 
 # (width, height, fx): ZED2 VGA scaled, fx chosen for the same ~100 degree horizontal field of view.
 RESOLUTIONS = ((320, 180, 134.0), (448, 256, 188.0), (672, 376, 266.0), (880, 400, 369.0))
@@ -130,15 +150,94 @@ def time_physics(client: int, start: Pose2D, steps: int) -> float:
     return 1e3 * statistics.median(times)
 
 
+def _abs_diff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(H, W, 3) uint8 |a - b| of two uint8 images."""
+    return cv2.absdiff(a, b)
+
+
+def parity(world: str, frames: int, figure: Path | None, width: int = 448, height: int = 256,
+           fx: float = 188.0) -> None:
+    """Print the EGL-against-TinyRenderer table for `world` (see the module docstring); write the figure."""
+    cfg = replace(SimnavConfig(), camera={"width_px": width, "height_px": height, "fx_px": fx, "fy_px": fx})
+    print(f"machine: {machine()}")
+    print(f"before: {load()}")
+    scenes: dict[str, Scene] = {}
+    try:
+        for renderer in ("tiny", "egl"):
+            scenes[renderer] = open_scene(world, replace(cfg, camera={"renderer": renderer}))
+            scenes[renderer].rig.sensor = None
+        start = scenes["tiny"].world.spec.start
+        variants = (("tiny", "tiny", True), ("egl (raw plugin images)", "egl", False),
+                    ("egl (matched to tiny, default)", "egl", True))
+        times: dict[str, list[float]] = {label: [] for label, _, _ in variants}
+        diffs: dict[str, list[tuple[float, float]]] = {label: [] for label, _, _ in variants}
+        depth_err: list[float] = []
+        shown: dict[str, StereoFrame] = {}
+        for k, T in enumerate(poses(start, frames + 1)):
+            got: dict[str, StereoFrame] = {}
+            for label, renderer, match in variants:
+                rig = scenes[renderer].rig
+                rig.match_tiny_renderer = match and renderer == "egl"
+                t0 = time.perf_counter()
+                got[label] = rig.render(T)
+                if k:  # the first pose warms up (texture upload, first allocations)
+                    times[label].append(time.perf_counter() - t0)
+            ref = got["tiny"]
+            for label, frame in got.items():
+                diffs[label].append((float(_abs_diff(frame.left_rgb, ref.left_rgb).mean()),
+                                     float(_abs_diff(frame.right_rgb, ref.right_rgb).mean())))
+            hit = (ref.segmentation >= 0) & (got["egl (matched to tiny, default)"].segmentation >= 0)
+            depth_err.append(float(np.median(np.abs(ref.depth_m - got["egl (raw plugin images)"].depth_m)[hit])))
+            if k == 0:
+                shown = got
+    finally:
+        for scene in scenes.values():
+            scene.close()
+    print(f"after: {load()}")
+    print(f"world {world} from its start pose along an arc, {width}x{height} px, {frames} poses (+1 warm-up), "
+          f"sensor model off; ms: median of StereoRig.render (both eyes, with segmentation and metric depth); "
+          f"|diff|: mean over poses of the mean absolute difference to TinyRenderer's image, 8-bit grey levels "
+          f"(parity tolerance {RENDER_PARITY_TOLERANCE_GREY:g})\n")
+    rows = []
+    for label, _, _ in variants:
+        left, right = np.mean(diffs[label], axis=0)
+        rows.append((label, f"{1e3 * statistics.median(times[label]):.1f}", f"{left:.2f}", f"{right:.2f}"))
+    print(markdown_table(("renderer", "ms per stereo pair", "left |diff| vs tiny", "right |diff| vs tiny"), rows))
+    print(f"\ndepth: median |tiny - egl| over hit pixels {statistics.median(depth_err):.1e} m")
+    if figure is not None:
+        write_figure(figure, shown["tiny"].left_rgb, shown["egl (matched to tiny, default)"].left_rgb)
+        print(f"wrote {figure}")
+
+
+def write_figure(path: Path, tiny: np.ndarray, egl: np.ndarray) -> None:
+    """TinyRenderer | EGL | 4 x |difference| side by side, labelled, as a PNG (RGB inputs, uint8)."""
+    diff = cv2.convertScaleAbs(_abs_diff(tiny, egl), alpha=4.0)
+    panels = []
+    for image, text in ((tiny, "TinyRenderer"), (egl, "EGL (matched)"),
+                        (diff, f"|difference| x4 (mean {_abs_diff(tiny, egl).mean():.1f})")):
+        panel = np.ascontiguousarray(image[:, :, ::-1])
+        cv2.putText(panel, text, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
+        cv2.putText(panel, text, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+        panels.append(panel)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), np.concatenate(panels, axis=1), [cv2.IMWRITE_PNG_COMPRESSION, 9])
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a few frames per configuration")
+    parser.add_argument("--parity", action="store_true", help="compare EGL against TinyRenderer instead")
+    parser.add_argument("--world", default="barn:1", help="world of --parity (default barn:1)")
+    parser.add_argument("--figure", type=Path, default=None, help="--parity: write the side-by-side PNG here")
     parser.add_argument("--frames", type=int, default=None, help="frames per configuration (default 30, quick 5)")
     parser.add_argument("--renderers", default="tiny,egl", help="comma-separated: tiny, egl")
     parser.add_argument("--scene", choices=("world", "standin"), default="world",
                         help=f"world: {WORLD} from the world builder (stand-in if unavailable); standin: primitives")
     args = parser.parse_args(argv)
     frames = args.frames or (5 if args.quick else 30)
+    if args.parity:
+        parity(args.world, args.frames or (5 if args.quick else 20), args.figure)
+        return
     resolutions = RESOLUTIONS[:2] if args.quick else RESOLUTIONS
 
     print(f"machine: {platform.platform()}, {platform.processor() or platform.machine()}, "
