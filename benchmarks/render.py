@@ -196,13 +196,14 @@ def parity(world: str, frames: int, figure: Path | None, width: int = 448, heigh
     print(f"after: {load()}")
     print(f"world {world} from its start pose along an arc, {width}x{height} px, {frames} poses (+1 warm-up), "
           f"sensor model off; ms: median of StereoRig.render (both eyes, with segmentation and metric depth); "
-          f"|diff|: mean over poses of the mean absolute difference to TinyRenderer's image, 8-bit grey levels "
+          f"diff: mean over poses of the mean absolute difference to TinyRenderer's image, 8-bit grey levels "
           f"(parity tolerance {RENDER_PARITY_TOLERANCE_GREY:g})\n")
     rows = []
     for label, _, _ in variants:
         left, right = np.mean(diffs[label], axis=0)
         rows.append((label, f"{1e3 * statistics.median(times[label]):.1f}", f"{left:.2f}", f"{right:.2f}"))
-    print(markdown_table(("renderer", "ms per stereo pair", "left |diff| vs tiny", "right |diff| vs tiny"), rows))
+    print(markdown_table(("renderer", "ms per stereo pair", "left: mean abs diff to tiny",
+                          "right: mean abs diff to tiny"), rows))
     print(f"\ndepth: median |tiny - egl| over hit pixels {statistics.median(depth_err):.1e} m")
     if figure is not None:
         write_figure(figure, shown["tiny"].left_rgb, shown["egl (matched to tiny, default)"].left_rgb)
@@ -210,11 +211,20 @@ def parity(world: str, frames: int, figure: Path | None, width: int = 448, heigh
 
 
 def write_figure(path: Path, tiny: np.ndarray, egl: np.ndarray) -> None:
-    """TinyRenderer | EGL | 4 x |difference| side by side, labelled, as a PNG (RGB inputs, uint8)."""
-    diff = cv2.convertScaleAbs(_abs_diff(tiny, egl), alpha=4.0)
+    """TinyRenderer | EGL | 4 x |difference| side by side, labelled, as a PNG (RGB inputs, uint8).
+
+    To keep the file small, the panels show the middle two thirds of the columns and leave out the top third of
+    the rows (sky, white in both); the difference panel is grey (the mean over the channels).
+    """
+    mean_diff = _abs_diff(tiny, egl).mean()
+    h, w = tiny.shape[:2]
+    rows, cols = slice(h // 3, h), slice(w // 6, w - w // 6)
+    tiny, egl = tiny[rows, cols], egl[rows, cols]
+    diff = cv2.convertScaleAbs(_abs_diff(tiny, egl).mean(axis=2), alpha=4.0)
+    diff = cv2.cvtColor(diff, cv2.COLOR_GRAY2RGB)
     panels = []
     for image, text in ((tiny, "TinyRenderer"), (egl, "EGL (matched)"),
-                        (diff, f"|difference| x4 (mean {_abs_diff(tiny, egl).mean():.1f})")):
+                        (diff, f"|difference| x4 (frame mean {mean_diff:.1f})")):
         panel = np.ascontiguousarray(image[:, :, ::-1])
         cv2.putText(panel, text, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
         cv2.putText(panel, text, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
