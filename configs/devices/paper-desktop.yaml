@@ -3,20 +3,20 @@
 name: paper-desktop
 description: the StereoVoxelNet paper's desktop CPU (Intel i7-12700K)
 source: 'benchmarks/paper_desktop_profile.py: the paper''s DrivingStereo table (network 17.31 GMACs in 0.55 s, SGBM
-  0.08 s at 400x880); other stages project-machine x 0.861'
+  0.08 s at 400x880); other stages project-machine x 0.655'
 stages:
   planning:
-    fixed_ms: 11.03
+    fixed_ms: 11.34
     ms_per:
-      replans: 3.791
+      replans: 4.482
   mapping:
-    fixed_ms: 7.791
+    fixed_ms: 5.784
     ms_per:
-      kvoxels: 7.938
+      kvoxels: 6.658
   oracle:
     fixed_ms: 0.0
     ms_per:
-      megapixels: 181.6
+      megapixels: 129.0
   sgbm:
     fixed_ms: 0.0
     ms_per:
@@ -24,8 +24,8 @@ stages:
   stereovoxelnet/lifted:
     fixed_ms: 0.0
     ms_per:
-      gmacs: 38.16
-      kactive_voxels: 1.783
+      gmacs: 38.17
+      kactive_voxels: 1.781
   stereovoxelnet/sim:
     fixed_ms: 0.0
     ms_per:
@@ -33,6 +33,6 @@ stages:
   plugin:
     fixed_ms: 0.0
     ms_per:
-      mega_pixel_disparities: 4.098
-      megapixels: 181.6
-      gmacs: 38.16
+      mega_pixel_disparities: 2.93
+      megapixels: 129.0
+      gmacs: 38.17

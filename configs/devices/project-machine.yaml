@@ -7,40 +7,39 @@ source: '`simnav calibrate-device --out configs/devices/project-machine.yaml --d
   CPython 3.11.7, 2026-12-17; 20 frames of office, camera 448x256'
 stages:
   planning:
-    fixed_ms: 12.81
+    fixed_ms: 17.32
     ms_per:
-      replans: 4.404
-    error_ms: 0.655
+      replans: 6.846
+    error_ms: 1.926
   mapping:
-    fixed_ms: 9.05
+    fixed_ms: 8.835
     ms_per:
-      kvoxels: 9.221
-    error_ms: 0.938
+      kvoxels: 10.17
+    error_ms: 0.917
   oracle:
     fixed_ms: 0.0
     ms_per:
-      megapixels: 210.9
-    error_ms: 0.791
+      megapixels: 197.1
+    error_ms: 0.76
   sgbm:
     fixed_ms: 0.0
     ms_per:
-      mega_pixel_disparities: 4.761
-    error_ms: 0.599
+      mega_pixel_disparities: 4.476
+    error_ms: 2.663
   stereovoxelnet/lifted:
     fixed_ms: 0.0
     ms_per:
-      gmacs: 44.33
-      kactive_voxels: 2.071
-    error_ms: 5.241
+      gmacs: 58.3
+      kactive_voxels: 2.72
+    error_ms: 4.771
   stereovoxelnet/sim:
-    fixed_ms: 0.0
+    fixed_ms: 51.39
     ms_per:
-      gmacs: 36.91
-      kactive_voxels: 11.35
-    error_ms: 3.637
+      kactive_voxels: 4.235
+    error_ms: 6.569
   plugin:
     fixed_ms: 0.0
     ms_per:
-      mega_pixel_disparities: 4.761
-      megapixels: 210.9
-      gmacs: 44.33
+      mega_pixel_disparities: 4.476
+      megapixels: 197.1
+      gmacs: 58.3
