@@ -7,8 +7,10 @@ How a dataset is made (the layout is in simnav.data.layout):
 - samples: each draws, from its own RNG (seed, index), a collision-free robot pose (often near an obstacle and
   facing it), a light, a sensor model and a camera height/pitch jitter, then renders the pair and the left depth
   and voxelises the visible occupancy from that depth (the network's training target);
-- parallelism: W spawned worker processes, each with its own pybullet client, pull worlds from a queue; the
-  parent is the only writer of the manifest. Sample content depends only on (config, seed, index), never on W;
+- parallelism: W workers of simnav's process pool (simnav.processes.run_tasks, the one sweeps use too: spawned,
+  Ctrl-C for the parent only, a dead worker reported), each with its own pybullet client, render world after
+  world and stream each sample's record as soon as its files exist; the parent is the only writer of the
+  manifest. Sample content depends only on (config, seed, index), never on W;
 - resumability: every file is written through a temporary file and a rename, and a sample counts as done only
   once its manifest line is appended (after its files exist). A rerun with the same config skips recorded samples
   and redoes any sample whose files were written but not recorded, so nothing is half-written or duplicated.
@@ -20,11 +22,9 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import logging
-import multiprocessing as mp
-import queue
 import time
-import traceback
 from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -71,8 +71,8 @@ from simnav.data.sampling import (
     sample_rngs,
     world_sample_range,
 )
-from simnav.errors import SimnavError
 from simnav.io import atomic_write_bytes
+from simnav.processes import TaskError, WorkerDiedError, run_tasks
 
 log = logging.getLogger(__name__)
 
@@ -83,7 +83,6 @@ _DATA_SECTIONS = ("seed", "camera", "mount", "sensor", "occupancy", "world", "da
 _MAX_CONTACT_CHECKS = 64
 # The depth where nothing was hit reads the far plane; anything this close to it is invalid (as visible_occupancy).
 _FAR_FRACTION = 0.999
-_POLL_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -291,23 +290,30 @@ def write_sample(root: Path, index: int, cfg: SimnavConfig, frame: Any, visible:
     return checksums
 
 
-def _world_records(cfg: SimnavConfig, root: Path, world_index: int, indices: Sequence[int],
-                   fail_at: int | None) -> Iterator[SampleRecord]:
-    """Build world `world_index` and render, write and yield the records of samples `indices` in order."""
+def _world_records(cfg: SimnavConfig, root: Path, fail_at: int | None,
+                   task: tuple[int, Sequence[int]]) -> Iterator[SampleRecord]:
+    """One pool task: build world `task[0]`, render and write its samples `task[1]` in order, yield their records.
+
+    A generator, so the pool streams each record to the parent as soon as the sample's files exist (a rerun
+    resumes at the sample, not the world). Rendered with one OpenCV thread: W workers on W cores must not
+    oversubscribe them (with one worker, in the caller's process, its setting is restored afterwards).
+    """
+    world_index, indices = task
     plan = plan_world(cfg.seed, world_index, cfg.data)
-    session = _WorldSession(cfg, plan)
-    try:
-        for index in indices:
-            frame, visible, geometry, meta = session.render(index)
-            files = write_sample(root, index, cfg, frame, visible, geometry, fail_after_images=index == fail_at)
-            yield SampleRecord(index=index, world=plan.source, split=plan.split, files=files, meta=meta)
-    finally:
-        session.close()
+    with _single_threaded():
+        session = _WorldSession(cfg, plan)
+        try:
+            for index in indices:
+                frame, visible, geometry, meta = session.render(index)
+                files = write_sample(root, index, cfg, frame, visible, geometry, fail_after_images=index == fail_at)
+                yield SampleRecord(index=index, world=plan.source, split=plan.split, files=files, meta=meta)
+        finally:
+            session.close()
 
 
 @contextlib.contextmanager
 def _single_threaded() -> Iterator[None]:
-    """One OpenCV thread per worker: W workers on W cores must not oversubscribe them."""
+    """One OpenCV thread while the block runs; the previous count is restored after it."""
     before = cv2.getNumThreads()
     cv2.setNumThreads(1)
     try:
@@ -316,32 +322,9 @@ def _single_threaded() -> Iterator[None]:
         cv2.setNumThreads(before)
 
 
-def _worker_main(cfg: SimnavConfig, root: str, tasks: Any, results: Any, fail_at: int | None) -> None:
-    """Worker process loop: take (world, indices) tasks until a None, send ("sample", record) per sample."""
-    cv2.setNumThreads(1)
+def _worker_logging() -> None:
+    """Pool initializer: a spawned worker has no logging set up; its warnings go to stderr as the CLI's do."""
     logging.basicConfig(level=logging.WARNING)
-    while True:
-        task = tasks.get()
-        if task is None:
-            return
-        world_index, indices = task
-        try:
-            for record in _world_records(cfg, Path(root), world_index, indices, fail_at):
-                results.put(("sample", record))
-        except BaseException as exc:  # noqa: BLE001 - every failure must reach the parent, which decides
-            results.put(("error", world_index, f"{exc.__class__.__name__}: {exc}",
-                         isinstance(exc, SimnavError), traceback.format_exc()))
-            return
-
-
-def _run_inline(cfg: SimnavConfig, root: Path, tasks: list[tuple[int, list[int]]],
-                fail_at: int | None) -> Iterator[SampleRecord]:
-    with _single_threaded():
-        for world_index, indices in tasks:
-            try:
-                yield from _world_records(cfg, root, world_index, indices, fail_at)
-            except Exception as exc:
-                raise _world_failure(cfg, world_index, f"{exc.__class__.__name__}: {exc}") from exc
 
 
 def _world_failure(cfg: SimnavConfig, world_index: int, text: str) -> DatasetError:
@@ -350,48 +333,22 @@ def _world_failure(cfg: SimnavConfig, world_index: int, text: str) -> DatasetErr
                         "kept: rerun the same command to resume")
 
 
-def _run_pool(cfg: SimnavConfig, root: Path, tasks: list[tuple[int, list[int]]], workers: int,
-              fail_at: int | None) -> Iterator[SampleRecord]:
-    """Stream records from `workers` spawned processes (spawn: pybullet and torch state never forks)."""
-    ctx = mp.get_context("spawn")
-    task_queue, result_queue = ctx.Queue(), ctx.Queue()
-    for task in tasks:
-        task_queue.put(task)
-    procs = [ctx.Process(target=_worker_main, args=(cfg, str(root), task_queue, result_queue, fail_at),
-                         name=f"simnav-gen-data-{k}", daemon=True) for k in range(workers)]
-    for _ in procs:
-        task_queue.put(None)
-    for proc in procs:
-        proc.start()
-    expected = sum(len(indices) for _, indices in tasks)
-    received = 0
+def _records(cfg: SimnavConfig, root: Path, tasks: list[tuple[int, list[int]]], workers: int,
+             fail_at: int | None) -> Iterator[SampleRecord]:
+    """The records of the tasks' samples as they are written, on `workers` processes of the pool (1: this one).
+
+    Raises:
+        DatasetError: a world failed (a crash's traceback is logged first) or a worker died.
+    """
     try:
-        while received < expected:
-            try:
-                message = result_queue.get(timeout=_POLL_S)
-            except queue.Empty:
-                dead = [p for p in procs if p.exitcode not in (None, 0)]
-                if dead:
-                    raise DatasetError(f"worker {dead[0].name} died (exit code {dead[0].exitcode}); the samples "
-                                       "recorded so far are kept: rerun the same command to resume") from None
-                if all(p.exitcode == 0 for p in procs) and result_queue.empty():
-                    raise DatasetError("the workers finished without sending every sample; rerun to resume") from None
-                continue
-            if message[0] == "error":
-                _, world_index, text, user_error, tb = message
-                if not user_error:
-                    log.error("worker traceback:\n%s", tb)
-                raise _world_failure(cfg, world_index, text)
-            received += 1
-            yield message[1]
-    finally:
-        for proc in procs:
-            if proc.is_alive():
-                proc.terminate()
-        for proc in procs:
-            proc.join(timeout=5.0)
-        task_queue.close()
-        result_queue.close()
+        yield from run_tasks(functools.partial(_world_records, cfg, root, fail_at), tasks, workers,
+                             initializer=_worker_logging, name="simnav-gen-data")
+    except TaskError as exc:
+        if not exc.user_error:
+            log.error("world %d crashed:\n%s", tasks[exc.task][0], exc.traceback)
+        raise _world_failure(cfg, tasks[exc.task][0], str(exc)) from exc
+    except WorkerDiedError as exc:
+        raise DatasetError(f"{exc}; the samples recorded so far are kept: rerun the same command to resume") from None
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -502,22 +459,17 @@ def generate_dataset(cfg: SimnavConfig, out_dir: Path | str, workers: int = 1, p
     if todo_count:
         from tqdm import tqdm
 
-        stream = (_run_inline(cfg, root, tasks, fail_at) if workers == 1 or len(tasks) == 1
-                  else _run_pool(cfg, root, tasks, min(workers, len(tasks)), fail_at))
+        stream = _records(cfg, root, tasks, min(workers, len(tasks)), fail_at)
         with open(root / MANIFEST, "a") as manifest, tqdm(total=target, initial=already, unit="sample",
-                                                          disable=not progress, desc="gen-data") as bar:
-            try:
-                for record in stream:
-                    # The manifest line comes after the sample's files exist: a sample without one is redone.
-                    manifest.write(record.to_json() + "\n")
-                    manifest.flush()
-                    records[record.index] = record
-                    generated += 1
-                    bar.update()
-            finally:
-                close = getattr(stream, "close", None)
-                if close is not None:
-                    close()
+                                                          disable=not progress, desc="gen-data") as bar, \
+                contextlib.closing(stream):  # stops the workers first, however the loop ends
+            for record in stream:
+                # The manifest line comes after the sample's files exist: a sample without one is redone.
+                manifest.write(record.to_json() + "\n")
+                manifest.flush()
+                records[record.index] = record
+                generated += 1
+                bar.update()
     wall = time.perf_counter() - t0
     splits = _finalize(root, cfg, records)
     return GenerationReport(out_dir=root, num_samples=len(records), generated=generated, already_done=already,

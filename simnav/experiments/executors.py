@@ -1,19 +1,19 @@
 """Executors of a sweep's trials: each maps `run_job` over the jobs and yields the rows as trials finish.
 
-`LocalExecutor` runs the trials in this process (one worker) or on a pool of fresh processes; `RayExecutor`
-(simnav.experiments.ray_executor, the ray extra) as one Ray task per trial. Every executor runs one trial per
-process (with one worker: this one), so every trial gets a clean interpreter and its own pybullet client.
+`LocalExecutor` runs the trials in this process (one worker) or on simnav's process pool (simnav.processes, the
+one gen-data uses too) with a fresh process per trial; `RayExecutor` (simnav.experiments.ray_executor, the ray
+extra) as one Ray task per trial. Every executor runs one trial per process (with one worker: this one), so every
+trial gets a clean interpreter and its own pybullet client.
 """
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any, Protocol, TypeVar
 
-from simnav.errors import ConfigError
-from simnav.processes import quiet_pool
+from simnav.errors import ConfigError, ExecutorError
+from simnav.processes import WorkerDiedError, run_tasks
 
 J = TypeVar("J")
 
@@ -47,15 +47,18 @@ class LocalExecutor:
         self.workers = workers
 
     def imap_unordered(self, fn: Callable[[J], Any], jobs: Sequence[J]) -> Iterator[Any]:
-        """Run `fn(job)` for every job; yield the results as they finish."""
-        if self.workers <= 1:
-            for job in jobs:
-                yield fn(job)
-            return
-        context = multiprocessing.get_context("spawn")
-        # One task per process: every trial gets a clean interpreter and pybullet client.
-        with quiet_pool(context, self.workers, maxtasksperchild=1) as pool:
-            yield from pool.imap_unordered(fn, jobs)
+        """Run `fn(job)` for every job; yield the results as they finish.
+
+        Raises:
+            ExecutorError: a trial's process died (killed, or a crash inside pybullet) before it returned.
+            TaskError: `fn` raised (`run_job` does not: it turns a trial's failure into a row).
+        """
+        # One trial per process: every trial gets a clean interpreter and pybullet client.
+        try:
+            yield from run_tasks(fn, jobs, self.workers, fresh_process=True, name="simnav-sweep")
+        except WorkerDiedError as exc:
+            raise ExecutorError(f"{exc} while it ran a trial; the trials finished so far are kept: rerun the same "
+                                "command to resume") from None
 
     def close(self) -> None:
         """Nothing to release: a pool lives only while its results are read."""

@@ -114,7 +114,8 @@ def test_trials_side_by_side_get_their_share_of_the_cores_unless_the_sweep_sets_
     monkeypatch.setattr(executors, "available_cores", lambda: 8)
     monkeypatch.setattr(sweep_module, "run_job",
                         lambda job: ran.append(job) or TrialRow.failed(job.config_id, job.world, job.seed, "not run"))
-    monkeypatch.setattr(executors.multiprocessing, "get_context", lambda kind: InlinePoolContext())
+    # The pool, run in this process: the stand-in run_job above does not pickle into a worker.
+    monkeypatch.setattr(executors, "run_tasks", lambda fn, jobs, workers, **options: map(fn, jobs))
     monkeypatch.setattr("simnav.experiments.summary.write_summary", lambda rows, out, name: None)
     run_sweep(load_sweep(TINY), tmp_path / "pool", workers=4, progress=False)
     assert ran and all(job.config().perception.threads == 2 for job in ran)  # 8 cores / 4 workers
@@ -122,22 +123,6 @@ def test_trials_side_by_side_get_their_share_of_the_cores_unless_the_sweep_sets_
     ran.clear()
     run_sweep(spec, tmp_path / "explicit", workers=4, progress=False)
     assert ran and all(job.config().perception.threads == 3 for job in ran)
-
-
-class InlinePoolContext:
-    """A stand-in for multiprocessing's spawn context whose pool runs jobs in this process."""
-
-    def Pool(self, processes, initializer=None, maxtasksperchild=None):  # noqa: N802 - the multiprocessing API's name
-        return self
-
-    def terminate(self):
-        pass
-
-    def join(self):
-        pass
-
-    def imap_unordered(self, fn, jobs):
-        return (fn(job) for job in jobs)
 
 
 def test_resuming_into_trials_made_with_another_configuration_is_refused(tmp_path):
