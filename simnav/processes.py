@@ -26,7 +26,9 @@ import contextlib
 import inspect
 import logging
 import multiprocessing
+import os
 import signal
+import sys
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -163,6 +165,7 @@ def _serve(conn: Connection, fn: Callable[[Any], Any], initializer: Callable[[],
 
     A task's exception is sent as ("error", _Failure); the parent then ends the pool. A SystemExit (the parent's
     SIGTERM) is not caught: it unwinds the task and ends the process. A parent that is gone ends the loop too.
+    Told to stop, the worker leaves at once (`_leave`).
     """
     signal.signal(signal.SIGTERM, _exit_on_sigterm)
     if initializer is not None:
@@ -176,8 +179,22 @@ def _serve(conn: Connection, fn: Callable[[Any], Any], initializer: Callable[[],
                 conn.send(("error", _Failure.of(exc)))
             else:
                 conn.send(("done",))
-    except (EOFError, BrokenPipeError):
+    except (EOFError, OSError):
         return  # the parent is gone (killed): nobody to tell, and no traceback to print
+    _leave()
+
+
+def _leave() -> None:
+    """End a worker whose tasks are all done without the interpreter's teardown.
+
+    Tearing down the modules of pybullet, OpenCV and numpy takes about a quarter second on a loaded machine, and
+    the parent waits for it at the end of every run (and of every trial with fresh processes). Everything a task
+    made is written and closed by now; only the standard streams and logging may hold buffered text.
+    """
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -235,7 +252,7 @@ def _run_on_workers(fn: Callable[[T], Any], tasks: Sequence[T], workers: int, fr
                 worker = live[conn]
                 try:
                     message = conn.recv()
-                except EOFError:
+                except (EOFError, OSError):  # the end of the pipe; a reset where the worker left a task unread
                     del live[conn]
                     _retire(worker)
                     continue

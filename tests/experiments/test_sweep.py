@@ -4,6 +4,7 @@ import csv
 import dataclasses
 import json
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -11,7 +12,7 @@ import pytest
 import yaml
 
 from simnav import cli
-from simnav.errors import ConfigError
+from simnav.errors import ConfigError, ExecutorError
 from simnav.experiments import executors
 from simnav.experiments import jobs as jobs_module
 from simnav.experiments import sweep as sweep_module
@@ -123,6 +124,20 @@ def test_trials_side_by_side_get_their_share_of_the_cores_unless_the_sweep_sets_
     ran.clear()
     run_sweep(spec, tmp_path / "explicit", workers=4, progress=False)
     assert ran and all(job.config().perception.threads == 3 for job in ran)
+
+
+def killed_on_job_one(job: int) -> int:
+    """A stand-in for run_job whose process dies on job 1, as one killed or crashed inside pybullet does."""
+    if job == 1:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return job
+
+
+def test_a_trial_process_that_dies_stops_the_sweep_with_one_error_line():
+    # multiprocessing.Pool.imap_unordered waited forever for the dead worker's result.
+    with pytest.raises(ExecutorError, match=r"^worker simnav-sweep-\d died \(exit code -9\) while it ran a trial; the "
+                                            r"trials finished so far are kept: rerun the same command to resume$"):
+        list(executors.LocalExecutor(2).imap_unordered(killed_on_job_one, [0, 1, 2]))
 
 
 def test_resuming_into_trials_made_with_another_configuration_is_refused(tmp_path):
