@@ -3,7 +3,7 @@
 What its callers rely on, and why it is not `multiprocessing.Pool`:
 - spawned workers (never forked: pybullet and torch state must not be copied), each holding its own pybullet
   client; with `fresh_process` every task gets a new interpreter (a sweep's trials), else a worker serves task
-  after task (gen-data's worlds, where a start-up would cost as much as a world);
+  after task (gen-data's worlds, where a start-up costs about as much as rendering a small world);
 - results stream: a task function that is a generator sends each item it yields as soon as it is made, so
   gen-data records a sample as soon as its files are written (a rerun resumes at that sample, not that world);
 - a worker that dies (SIGKILL, a segfault in pybullet) is reported (`WorkerDiedError`) instead of waited for:
@@ -130,7 +130,7 @@ def run_tasks(fn: Callable[[T], R | Iterator[R]], tasks: Sequence[T], workers: i
         fresh_process: a new process for every task (a clean interpreter each); else a worker serves task after
             task until none is left.
         initializer: run once at the start of each worker process (not with one worker: it must not change
-            the caller's process), e.g. to set a library's thread count.
+            the caller's process), e.g. to set up logging, which a spawned process starts without.
         name: process name prefix; worker k is "<name>-k" (the name `WorkerDiedError` gives).
 
     Raises:
