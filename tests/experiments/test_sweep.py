@@ -4,6 +4,7 @@ import csv
 import dataclasses
 import json
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -11,7 +12,7 @@ import pytest
 import yaml
 
 from simnav import cli
-from simnav.errors import ConfigError
+from simnav.errors import ConfigError, ExecutorError
 from simnav.experiments import executors
 from simnav.experiments import jobs as jobs_module
 from simnav.experiments import sweep as sweep_module
@@ -114,7 +115,8 @@ def test_trials_side_by_side_get_their_share_of_the_cores_unless_the_sweep_sets_
     monkeypatch.setattr(executors, "available_cores", lambda: 8)
     monkeypatch.setattr(sweep_module, "run_job",
                         lambda job: ran.append(job) or TrialRow.failed(job.config_id, job.world, job.seed, "not run"))
-    monkeypatch.setattr(executors.multiprocessing, "get_context", lambda kind: InlinePoolContext())
+    # The pool, run in this process: the stand-in run_job above does not pickle into a worker.
+    monkeypatch.setattr(executors, "run_tasks", lambda fn, jobs, workers, **options: map(fn, jobs))
     monkeypatch.setattr("simnav.experiments.summary.write_summary", lambda rows, out, name: None)
     run_sweep(load_sweep(TINY), tmp_path / "pool", workers=4, progress=False)
     assert ran and all(job.config().perception.threads == 2 for job in ran)  # 8 cores / 4 workers
@@ -124,20 +126,18 @@ def test_trials_side_by_side_get_their_share_of_the_cores_unless_the_sweep_sets_
     assert ran and all(job.config().perception.threads == 3 for job in ran)
 
 
-class InlinePoolContext:
-    """A stand-in for multiprocessing's spawn context whose pool runs jobs in this process."""
+def killed_on_job_one(job: int) -> int:
+    """A stand-in for run_job whose process dies on job 1, as one killed or crashed inside pybullet does."""
+    if job == 1:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return job
 
-    def Pool(self, processes, initializer=None, maxtasksperchild=None):  # noqa: N802 - the multiprocessing API's name
-        return self
 
-    def terminate(self):
-        pass
-
-    def join(self):
-        pass
-
-    def imap_unordered(self, fn, jobs):
-        return (fn(job) for job in jobs)
+def test_a_trial_process_that_dies_stops_the_sweep_with_one_error_line():
+    # multiprocessing.Pool.imap_unordered waited forever for the dead worker's result.
+    with pytest.raises(ExecutorError, match=r"^worker simnav-sweep-\d died \(exit code -9\) while it ran a trial; the "
+                                            r"trials finished so far are kept: rerun the same command to resume$"):
+        list(executors.LocalExecutor(2).imap_unordered(killed_on_job_one, [0, 1, 2]))
 
 
 def test_resuming_into_trials_made_with_another_configuration_is_refused(tmp_path):
