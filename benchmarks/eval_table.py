@@ -6,6 +6,11 @@ per level, each run's sparse-decoder IoU / CD, and the last run's ratio to SGBM 
 work are IoU at least 1.4x SGBM's and CD at most 0.5x).
 
     python benchmarks/eval_table.py NAME=EVAL_DIR [NAME=EVAL_DIR ...]
+    python benchmarks/eval_table.py --datasets NAME=EVAL_DIR ...   # one checkpoint on several datasets
+
+With `--datasets` the runs are of different datasets (for example one scene set drawn by two renderers): no
+same-frames check, and every run's SGBM and network rows side by side, with the largest network IoU difference
+between runs per level.
 """
 
 from __future__ import annotations
@@ -36,12 +41,15 @@ def load_run(spec: str) -> tuple[str, dict]:
 def run(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", metavar="NAME=EVAL_DIR")
+    parser.add_argument("--datasets", action="store_true", help="runs of different datasets: see the docstring")
     args = parser.parse_args(argv)
     try:
         runs = [load_run(spec) for spec in args.runs]
     except ValueError as exc:
         print(exc, file=sys.stderr)
         return 2
+    if args.datasets:
+        return dataset_table(runs)
     first_name, first = runs[0]
     sgbm = first["methods"]["sgbm"]["levels"]
     for name, result in runs[1:]:
@@ -64,6 +72,26 @@ def run(argv: list[str] | None) -> int:
                      f"{last['iou'] / s['iou']:.2f}x, {last['cd_m2'] / s['cd_m2']:.2f}x"])
     print(f"data: {first['dataset'].rsplit('/', 1)[-1]} ({first['split']}, {first['frames']} frames); sparse "
           f"decoder; CD in m^2")
+    print(markdown_table(header, rows))
+    return 0
+
+
+def dataset_table(runs: list[tuple[str, dict]]) -> int:
+    """Print each run's SGBM and sparse-network IoU / CD per level, and the network's largest IoU spread."""
+    header = ["level", *(f"{name}: SGBM IoU / CD" for name, _ in runs),
+              *(f"{name}: network IoU / CD" for name, _ in runs), "network IoU spread"]
+    rows = []
+    for li in range(len(runs[0][1]["methods"]["sgbm"]["levels"])):
+        levels = {method: [r["methods"][method]["levels"][li] for _, r in runs]
+                  for method in ("sgbm", "network_sparse")}
+        cells = [f"{lv['iou']:.3f} / {lv['cd_m2']:.2f}" for method in levels for lv in levels[method]]
+        ious = [lv["iou"] for lv in levels["network_sparse"]]
+        rows.append([f"{8 * 2 ** li}^3", *cells, f"{max(ious) - min(ious):.3f}"])
+    for name, result in runs:
+        record = result.get("renderer", {}).get("dataset", {})
+        print(f"{name}: {result['dataset'].rsplit('/', 1)[-1]} ({result['split']}, {result['frames']} frames"
+              + (f", renderer {record['renderer']}" if record else "") + ")")
+    print("sparse decoder; CD in m^2\n")
     print(markdown_table(header, rows))
     return 0
 

@@ -26,9 +26,7 @@ import contextlib
 import inspect
 import logging
 import multiprocessing
-import os
 import signal
-import sys
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -165,7 +163,9 @@ def _serve(conn: Connection, fn: Callable[[Any], Any], initializer: Callable[[],
 
     A task's exception is sent as ("error", _Failure); the parent then ends the pool. A SystemExit (the parent's
     SIGTERM) is not caught: it unwinds the task and ends the process. A parent that is gone ends the loop too.
-    Told to stop, the worker leaves at once (`_leave`).
+    Told to stop, the worker returns and its interpreter exits normally: the finalizers of what its tasks made
+    run then (a multiprocessing lock that tqdm or torch created is unregistered from the resource tracker; a
+    worker that skipped them with `os._exit` left the tracker warning of leaked semaphores at the end of a run).
     """
     signal.signal(signal.SIGTERM, _exit_on_sigterm)
     if initializer is not None:
@@ -181,20 +181,6 @@ def _serve(conn: Connection, fn: Callable[[Any], Any], initializer: Callable[[],
                 conn.send(("done",))
     except (EOFError, OSError):
         return  # the parent is gone (killed): nobody to tell, and no traceback to print
-    _leave()
-
-
-def _leave() -> None:
-    """End a worker whose tasks are all done without the interpreter's teardown.
-
-    Tearing down the modules of pybullet, OpenCV and numpy takes about a quarter second on a loaded machine, and
-    the parent waits for it at the end of every run (and of every trial with fresh processes). Everything a task
-    made is written and closed by now; only the standard streams and logging may hold buffered text.
-    """
-    logging.shutdown()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(0)
 
 
 # ---------------------------------------------------------------------------------------------------------------
