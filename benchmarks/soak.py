@@ -1,19 +1,21 @@
 """Soak: many short trials in one process; resident memory and open pybullet clients must not grow.
 
-A sweep with one worker, `simnav.envs` and notebooks run trial after trial in one process, so whatever a trial
-fails to release (a pybullet client, a matplotlib figure, a file, cached arrays) accumulates. This runs
+A sweep or `simnav tune` with one worker, and notebooks, run trial after trial in one process, so whatever a
+trial fails to release (a pybullet client, a matplotlib figure, a file, cached arrays) accumulates. This runs
 `--trials` short trials (oracle perception, a 160x96 camera, `--sim-seconds` each, a new seed per trial, one
 procedural world) through `run_trial` and prints, after the 1st, the middle and the last trial: resident memory
 (after a full garbage collection: a closed matplotlib figure is cyclic garbage that Python frees only at its
-occasional full collection, so without one the figure rises and falls by some 30 MiB), open pybullet clients,
-open file descriptors and open matplotlib figures, with the machine and its load.
+occasional full collection, so without one the figure rises and falls by some 30 MiB), the same after glibc's
+malloc_trim (what the process holds; `run_trial` already trims after each trial, so the two should agree), open
+pybullet clients, open file descriptors and open matplotlib figures, with the machine and its load. torch is
+imported only after the last trial (the machine line names its version): oracle trials never load it, and its
+~180 MiB would otherwise sit in the baseline that growth is measured against.
 
     nice python benchmarks/soak.py                      # 100 trials of 1 simulated second
     python benchmarks/soak.py --trials 20 --sim-seconds 2
 
-Pass: memory grows less than 5% from the middle to the last trial, and, after malloc_trim, from the first (the
-first trial leaves free heap the allocator keeps), and no pybullet client, descriptor or figure is left open
-between trials.
+Pass: resident memory grows less than 5% from the first trial to the last, and no pybullet client, descriptor or
+figure is left open between trials.
 """
 
 from __future__ import annotations
@@ -84,6 +86,11 @@ def open_figures() -> int:
     return len(plt.get_fignums())
 
 
+def growth(mib: float, first: float) -> str:
+    """`mib` and its change from `first`, in MiB and percent."""
+    return f"{mib:.1f} ({mib - first:+.1f} MiB, {100 * (mib / first - 1):+.1f}%)"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=100)
@@ -94,30 +101,31 @@ def main() -> None:
     marks = {1, max(1, args.trials // 2), args.trials}
     if args.every > 0:
         marks |= set(range(args.every, args.trials + 1, args.every))
-    print(f"machine: {machine()}")
     print(f"before: {load()}")
     rows, first, first_trimmed = [], None, None
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(1, args.trials + 1):
             cfg = load_config(overrides=[*TINY, f"trial.timeout_s={args.sim_seconds}", f"seed={i}"])
-            outcome = run_trial(args.world, cfg, Path(tmp) / "trial").metrics["outcome"]
+            outcome = run_trial(args.world, cfg, Path(tmp) / "trial").metrics.outcome
             if i in marks:
                 gc.collect()
                 rss = rss_mib()
                 trimmed = trimmed_rss_mib()
                 first, first_trimmed = first or rss, first_trimmed or trimmed
-                held = "n/a" if trimmed is None else f"{trimmed:.1f} ({100 * (trimmed / first_trimmed - 1):+.1f}%)"
-                rows.append((i, f"{rss:.1f} ({100 * (rss / first - 1):+.1f}%)", held, open_clients(), open_fds(),
+                held = "n/a" if trimmed is None else growth(trimmed, first_trimmed)
+                rows.append((i, growth(rss, first), held, open_clients(), open_fds(),
                              open_figures(), outcome, f"{time.perf_counter() - start:.0f}"))
     print(f"after: {load()}")
+    print(f"machine: {machine()}")
     print(f"{args.trials} trials of {args.sim_seconds:g} simulated s on {args.world} in one process "
           f"(oracle, 160x96 camera, fixed latency 0.05 s)\n")
     print(markdown_table(("after trial", "resident MiB (vs trial 1)", "after malloc_trim MiB (vs trial 1)",
                           "pybullet clients open", "open fds", "open figures", "outcome", "wall s"), rows))
     middle = next(float(r[1].split()[0]) for r in rows if r[0] == max(1, args.trials // 2))
     last = float(rows[-1][1].split()[0])
-    print(f"\nresident memory, middle -> last trial: {100 * (last / middle - 1):+.1f}%")
+    print(f"\nresident memory, first -> last trial: {100 * (last / first - 1):+.1f}%; "
+          f"middle -> last: {100 * (last / middle - 1):+.1f}%")
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import json
 import logging
@@ -79,9 +80,36 @@ def run_trial(world: str | WorldSpec, cfg: SimnavConfig, out_dir: Path | str, vi
     agent = agent if agent is not None else load_agent(cfg.trial.agent, cfg)
     # The folder holds one run: built aside and swapped in whole when complete, so an interrupted run leaves the
     # previous one (or nothing) and never a mix of two.
-    with replaced_output_dir(out_dir) as work_dir:
-        metrics = _run_into(spec, cfg, work_dir, video, agent)
+    try:
+        with replaced_output_dir(out_dir) as work_dir:
+            metrics = _run_into(spec, cfg, work_dir, video, agent)
+    finally:
+        release_free_heap()
     return TrialResult(out_dir, metrics)
+
+
+def release_free_heap() -> bool:
+    """Return the pages of heap this process has freed to the system (glibc's `malloc_trim(0)`).
+
+    A process that runs trial after trial (a sweep or `simnav tune` with one worker, a notebook) frees each
+    trial's arrays, but glibc keeps the freed heap: once a large block has been freed it serves blocks of that
+    size from the heap instead of fresh pages (its mmap threshold rises), and the holes they leave stay resident.
+    Between trials resident memory then sits some 25-40 MiB above what the process holds, and where in that range
+    depends on the order of earlier frees (benchmarks/soak.py). This hands those pages back; nothing held is
+    touched, nothing is computed differently, and a trial's peak is the same. It walks the heap's free lists
+    (well under a millisecond to a few ms for a trial's heap), so it runs once per trial.
+
+    Returns:
+        True when pages were released; False when none were free or the C library has no malloc_trim (macOS,
+        musl, Windows).
+    """
+    try:
+        # The process's own symbols include the C library's (no library search, which would start ldconfig).
+        trim = ctypes.CDLL(None).malloc_trim
+    except (OSError, AttributeError, TypeError):  # no such symbol, or no dlopen(NULL) (Windows)
+        return False
+    trim.argtypes, trim.restype = [ctypes.c_size_t], ctypes.c_int
+    return bool(trim(0))
 
 
 def _run_into(spec: WorldSpec, cfg: SimnavConfig, out_dir: Path, video: bool, agent: Agent) -> TrialMetrics:

@@ -12,7 +12,7 @@ from simnav.errors import ConfigError, PoseError
 from simnav.sim.world_spec import WorldSpec
 from simnav.trials.latency import CommandSchedule
 from simnav.trials.records import StepRecord, read_steps
-from simnav.trials.runner import run_trial
+from simnav.trials.runner import release_free_heap, run_trial
 from simnav.types import ComputeRecord, Twist
 
 
@@ -238,3 +238,15 @@ def test_a_lifted_network_drives_a_trial_with_early_exit(tmp_path, fast_config):
     levels = {int(r["level"]) for r in rows}
     assert result.metrics.outcome == "timeout" and levels <= {1, 2, 3, 4} and len(levels) > 1
     assert all(float(r["macs"]) > 0 for r in rows)
+
+
+def test_release_free_heap_is_a_no_op_where_the_c_library_has_no_malloc_trim(monkeypatch):
+    # Every trial ends with it, so on macOS, musl or Windows (no glibc) it must decline, not raise.
+    import ctypes
+
+    class NoTrim:
+        def __init__(self, name):
+            pass
+
+    monkeypatch.setattr(ctypes, "CDLL", NoTrim)
+    assert release_free_heap() is False
