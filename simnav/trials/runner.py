@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
+import gc
 import json
 import logging
 import math
@@ -84,6 +85,11 @@ def run_trial(world: str | WorldSpec, cfg: SimnavConfig, out_dir: Path | str, vi
         with replaced_output_dir(out_dir) as work_dir:
             metrics = _run_into(spec, cfg, work_dir, video, agent)
     finally:
+        # The trial's figures and much of its scene are reference cycles, freed only at Python's occasional full
+        # collection; trimming the heap before they are freed leaves their pages resident, and freeing them later
+        # amid newer objects fragments the heap. A full collection here (some 50-150 ms, a few % of the shortest
+        # trial) then the trim keep a process's memory between trials at what it holds (benchmarks/soak.py).
+        gc.collect()
         release_free_heap()
     return TrialResult(out_dir, metrics)
 
@@ -97,7 +103,7 @@ def release_free_heap() -> bool:
     Between trials resident memory then sits some 25-40 MiB above what the process holds, and where in that range
     depends on the order of earlier frees (benchmarks/soak.py). This hands those pages back; nothing held is
     touched, nothing is computed differently, and a trial's peak is the same. It walks the heap's free lists
-    (well under a millisecond to a few ms for a trial's heap), so it runs once per trial.
+    (about a millisecond for a trial's heap).
 
     Returns:
         True when pages were released; False when none were free or the C library has no malloc_trim (macOS,
