@@ -5,9 +5,9 @@ trial fails to release (a pybullet client, a matplotlib figure, a file, cached a
 `--trials` short trials (oracle perception, a 160x96 camera, `--sim-seconds` each, a new seed per trial, one
 procedural world) through `run_trial` and prints, after the 1st, the middle and the last trial: resident memory
 (after a full garbage collection: a closed matplotlib figure is cyclic garbage that Python frees only at its
-occasional full collection, so without one the figure rises and falls by some 30 MiB), the same after glibc's
-malloc_trim (what the process holds; `run_trial` already trims after each trial, so the two should agree), open
-pybullet clients, open file descriptors and open matplotlib figures, with the machine and its load. torch is
+occasional full collection), the same after glibc's malloc_trim (what the process holds; `run_trial` itself
+collects and trims after each trial, so the two should agree), open pybullet clients, open file descriptors and
+open matplotlib figures, with the machine and its load. torch is
 imported only after the last trial (the machine line names its version): oracle trials never load it, and its
 ~180 MiB would otherwise sit in the baseline that growth is measured against.
 
