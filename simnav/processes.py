@@ -272,9 +272,13 @@ def _retire(worker: _Worker) -> None:
 
 
 def _stop(workers: list[_Worker]) -> None:
-    """Terminate (SIGTERM: they unwind) the workers still running, wait for them, kill what does not end."""
+    """Terminate (SIGTERM: they unwind) the workers still running a task, wait for all, kill what does not end.
+
+    A worker told to stop is left to exit on its own: it is tearing its interpreter down, and a SIGTERM there
+    would raise SystemExit inside a finalizer (a traceback on stderr) and skip the rest of its cleanup.
+    """
     for worker in workers:
-        if worker.process.is_alive():
+        if worker.process.is_alive() and worker.task is not None:
             worker.process.terminate()
     for worker in workers:
         worker.process.join(timeout=_UNWIND_S)

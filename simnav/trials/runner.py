@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import dataclasses
 import gc
 import json
 import logging
 import math
+import signal
 import time
 import traceback
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -81,17 +84,34 @@ def run_trial(world: str | WorldSpec, cfg: SimnavConfig, out_dir: Path | str, vi
     agent = agent if agent is not None else load_agent(cfg.trial.agent, cfg)
     # The folder holds one run: built aside and swapped in whole when complete, so an interrupted run leaves the
     # previous one (or nothing) and never a mix of two.
-    try:
-        with replaced_output_dir(out_dir) as work_dir:
-            metrics = _run_into(spec, cfg, work_dir, video, agent)
-    finally:
-        # The trial's figures and much of its scene are reference cycles, freed only at Python's occasional full
-        # collection; trimming the heap before they are freed leaves their pages resident, and freeing them later
-        # amid newer objects fragments the heap. A full collection here (some 50-150 ms, a few % of the shortest
-        # trial) then the trim keep a process's memory between trials at what it holds (benchmarks/soak.py).
+    with replaced_output_dir(out_dir) as work_dir:
+        metrics = _run_into(spec, cfg, work_dir, video, agent)
+    # The trial's figures and much of its scene are reference cycles, freed only at Python's occasional full
+    # collection; trimming the heap before they are freed leaves their pages resident, and freeing them later
+    # amid newer objects fragments the heap. A full collection here (some 50-150 ms, a few % of the shortest
+    # trial) then the trim keep a process's memory between trials at what it holds (benchmarks/soak.py).
+    with signals_deferred():
         gc.collect()
         release_free_heap()
     return TrialResult(out_dir, metrics)
+
+
+@contextlib.contextmanager
+def signals_deferred() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM until the block ends; one that came meanwhile is delivered right after it.
+
+    A full collection runs finalizers and weakref callbacks, and Python prints and swallows an exception raised
+    inside one: a Ctrl-C (KeyboardInterrupt) or a pool's terminate (SystemExit, simnav.processes) landing there
+    would be lost, with a traceback on stderr. Deferred, it interrupts at the next line instead.
+    """
+    if not hasattr(signal, "pthread_sigmask"):  # Windows: no signal masks
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def release_free_heap() -> bool:
