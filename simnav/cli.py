@@ -127,7 +127,7 @@ def cmd_calibrate_device(args: argparse.Namespace) -> int:
     write_profile(profile, out)
     load_device_profile(out)  # it reads back
     for stage, model in profile.stages.items():
-        rates = ", ".join(f"{rate:.4g} ms per {unit.rstrip('s')}" for unit, rate in model.ms_per.items())
+        rates = ", ".join(f"{rate:.4g} ms / {unit}" for unit, rate in model.ms_per.items())
         print(f"{stage}: {model.fixed_ms:.2f} ms + {rates or 'nothing per unit'}")
     print(f"wrote {out}; use it with --set trial.device={out}")
     return 0

@@ -33,9 +33,9 @@ from simnav.mapping.costmap import Costmap
 from simnav.mapping.observation import Observation
 from simnav.perception.factory import make_perceiver
 from simnav.sim.scene import open_scene
-from simnav.trials.device import UNITS, DeviceProfile, StageModel
+from simnav.trials.device import UNITS, DeviceProfile, StageModel, perception_work
 from simnav.trials.loop import TrialLoop
-from simnav.types import ComputeRecord, Odometry, StereoFrame
+from simnav.types import Odometry, StereoFrame
 from simnav.voxels import NUM_LEVELS
 
 log = logging.getLogger(__name__)
@@ -137,12 +137,6 @@ def drive_and_collect(world: str, cfg: SimnavConfig, frames: int) -> tuple[list[
     return kept_frames, kept_odometry, fit_stage(work, planner_ms, ("trajectories", "replans"))
 
 
-def _perception_work(record: ComputeRecord) -> dict[str, float]:
-    """The work counters of one perception call, as `DeviceProfile.tick_ms` reads them."""
-    return {"macs": record.macs, "active_voxels": sum(record.active_voxels), "pixels": record.pixels,
-            "pixel_disparities": record.pixel_disparities}
-
-
 def calibrate_perception(cfg: SimnavConfig, frames: Sequence[StereoFrame], levels: Sequence[int], repeats: int,
                          units: Sequence[str]) -> StageModel:
     """Fit the perception backend `cfg` names: every frame at every level in `levels`, `repeats` times."""
@@ -155,7 +149,7 @@ def calibrate_perception(cfg: SimnavConfig, frames: Sequence[StereoFrame], level
                 t0 = time.perf_counter()
                 _, record = perceiver.infer(frame, level)
                 ms.append((time.perf_counter() - t0) * 1e3)
-                work.append(_perception_work(record))
+                work.append(perception_work(record))
     return fit_stage(work, ms, units)
 
 

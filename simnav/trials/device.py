@@ -38,6 +38,7 @@ from simnav.config import SimnavConfig, read_yaml_mapping
 from simnav.errors import ConfigError
 from simnav.plugins import is_plugin_spec
 from simnav.resources import preset_path
+from simnav.types import ComputeRecord
 
 #: The units a stage model may charge: {unit: (work counter it reads, counts per unit, what it counts)}.
 UNITS: dict[str, tuple[str, float, str]] = {
@@ -124,9 +125,7 @@ class DeviceProfile:
         ms = self.stage("planning").ms({"trajectories": step.trajectories, "replans": step.replans})
         record = step.perception
         if record.level > 0:
-            ms += self.stage(perception_stage).ms({"macs": record.macs, "active_voxels": sum(record.active_voxels),
-                                                   "pixels": record.pixels,
-                                                   "pixel_disparities": record.pixel_disparities})
+            ms += self.stage(perception_stage).ms(perception_work(record))
             ms += self.stage("mapping").ms({"voxels": step.mapped_voxels})
         return ms
 
@@ -134,6 +133,12 @@ class DeviceProfile:
         """The profile as a plain mapping, in the file format (`load_device_profile` reads it back)."""
         return {"name": self.name, "description": self.description, "source": self.source,
                 "stages": {k: v.to_json() for k, v in self.stages.items()}}
+
+
+def perception_work(record: ComputeRecord) -> dict[str, float]:
+    """The work counters of one perception call, by the names `UNITS` reads them under."""
+    return {"macs": record.macs, "active_voxels": sum(record.active_voxels), "pixels": record.pixels,
+            "pixel_disparities": record.pixel_disparities}
 
 
 def perception_stage(cfg: SimnavConfig) -> str:
