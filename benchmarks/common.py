@@ -8,6 +8,7 @@ import platform
 import statistics
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 
@@ -94,3 +95,15 @@ def sparse_network_on_split(args: argparse.Namespace) -> tuple[Any, Any, Any, An
     checkpoint = args.checkpoint or shipped_checkpoint()
     network, _ = network_perceiver(checkpoint, camera, "sparse", dataset.root, dataset.calib, grid)
     return dataset, camera, grid, checkpoint, network
+
+
+#: steps.csv columns that are this host's wall time; every other column is the same on any host with
+#: `trial.latency: device`.
+WALL_COLUMNS = frozenset({"perception_ms", "mapping_ms", "planner_ms", "render_ms", "physics_ms"})
+
+
+def host_independent(folder: Path) -> list[dict[str, str]]:
+    """A finished trial's steps.csv rows (trial folder `folder`) without the wall-time columns."""
+    from simnav.trials.records import read_steps
+
+    return [{k: v for k, v in row.items() if k not in WALL_COLUMNS} for row in read_steps(Path(folder) / "steps.csv")]

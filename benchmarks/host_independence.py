@@ -21,27 +21,18 @@ import time
 from pathlib import Path
 
 import yaml
-from common import load, machine
+from common import host_independent, load, machine
 
 from simnav.experiments.jobs import read_metrics
 from simnav.experiments.specs import SweepSpec, load_sweep
 from simnav.experiments.sweep import run_sweep
 from simnav.resources import configs_dir
-from simnav.trials.records import read_steps
-
-#: steps.csv columns that are this host's wall time; every other column must agree between the two runs.
-WALL_COLUMNS = {"perception_ms", "mapping_ms", "planner_ms", "render_ms", "physics_ms"}
 
 
 def spin(stop_at: float) -> None:
     """Busy-loop until `stop_at` (time.time()): one core's worth of someone else's job."""
     while time.time() < stop_at:
         sum(i * i for i in range(10_000))
-
-
-def host_independent(folder: Path) -> list[dict[str, str]]:
-    """The trial's steps.csv rows without the wall-time columns."""
-    return [{k: v for k, v in row.items() if k not in WALL_COLUMNS} for row in read_steps(folder / "steps.csv")]
 
 
 def run_once(spec: SweepSpec, out: Path, workers: int, hogs: int) -> float:

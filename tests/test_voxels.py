@@ -35,6 +35,19 @@ def test_pyramid_is_max_pool_of_finest():
     np.testing.assert_array_equal(pyramid.binary(4), finest)
 
 
+@pytest.mark.parametrize("factor", [2, 3, 4])
+def test_max_pool_takes_the_maximum_of_every_block(factor):
+    rng = np.random.default_rng(factor)
+    grid = rng.random((12, 12, 12)).astype(np.float32)
+    c = 12 // factor
+    expected = np.array([[[grid[i * factor:(i + 1) * factor, j * factor:(j + 1) * factor,
+                                k * factor:(k + 1) * factor].max() for k in range(c)] for j in range(c)]
+                         for i in range(c)])
+    np.testing.assert_array_equal(max_pool(grid, factor), expected)
+    with pytest.raises(ValueError, match="not divisible"):
+        max_pool(grid, 5)
+
+
 def test_backproject_inverts_projection():
     K = np.array([[100.0, 0, 30.0], [0, 120.0, 20.0], [0, 0, 1]])
     depth = np.full((40, 64), 2.0)

@@ -7,6 +7,7 @@ keeps its map and plans on). A policy is a small object with its parameters from
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Protocol
@@ -29,19 +30,30 @@ class Region:
     z_max_m: float | None = None
 
     def mask(self, spec: VoxelGridSpec, level: int) -> np.ndarray:
-        """(g, g, g) bool: voxels of `level` whose centre lies in the region."""
-        centres = spec.centres(level)
-        inside = np.ones(centres.shape[:3], dtype=bool)
-        x, y, z = centres[..., 0], centres[..., 1], centres[..., 2]
-        if self.x_half_width_m is not None:
-            inside &= np.abs(x) <= self.x_half_width_m
-        if self.y_min_m is not None:
-            inside &= y >= self.y_min_m
-        if self.y_max_m is not None:
-            inside &= y <= self.y_max_m
-        z_max = spec.min_m[2] + spec.n_voxels * spec.voxel_size_m / 2 if self.z_max_m is None else self.z_max_m
-        inside &= z <= z_max
-        return inside
+        """(g, g, g) bool, read-only: voxels of `level` whose centre lies in the region.
+
+        Built once per region, grid and level and then shared: policies ask on every tick, and building the mask
+        costs more than the rest of a policy's tick.
+        """
+        return _region_mask(self, spec, level)
+
+
+@functools.lru_cache(maxsize=64)
+def _region_mask(region: Region, spec: VoxelGridSpec, level: int) -> np.ndarray:
+    """`Region.mask`, computed (read-only, as the cache shares it)."""
+    centres = spec.centres(level)
+    inside = np.ones(centres.shape[:3], dtype=bool)
+    x, y, z = centres[..., 0], centres[..., 1], centres[..., 2]
+    if region.x_half_width_m is not None:
+        inside &= np.abs(x) <= region.x_half_width_m
+    if region.y_min_m is not None:
+        inside &= y >= region.y_min_m
+    if region.y_max_m is not None:
+        inside &= y <= region.y_max_m
+    z_max = spec.min_m[2] + spec.n_voxels * spec.voxel_size_m / 2 if region.z_max_m is None else region.z_max_m
+    inside &= z <= z_max
+    inside.flags.writeable = False
+    return inside
 
 
 def occupied_in_region(pyramid: OccupancyPyramid, level: int, region: Region, threshold: float) -> bool:

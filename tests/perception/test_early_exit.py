@@ -1,7 +1,8 @@
 import numpy as np
+import pytest
 
 from simnav.config import EarlyExitConfig
-from simnav.perception.early_exit import make_policy
+from simnav.perception.early_exit import Region, make_policy
 from simnav.types import Pose2D
 from simnav.voxels import OccupancyPyramid, VoxelGridSpec
 
@@ -40,6 +41,20 @@ def test_paper_policy_respects_bounds_and_region():
     assert policy.reset() == 3
     assert policy.next_level(pyramid_with_obstacle_at(5.0), 3) == 3
     assert policy.next_level(pyramid_with_obstacle_at(None), 2) == 2
+
+
+def test_region_mask_holds_the_voxels_whose_centre_is_inside_and_cannot_be_changed():
+    region = Region(x_half_width_m=0.5, y_min_m=-1.0, y_max_m=0.05, z_max_m=2.0)
+    for level in (1, 4):
+        mask = region.mask(SPEC, level)
+        centres = SPEC.centres(level)
+        x, y, z = centres[..., 0], centres[..., 1], centres[..., 2]
+        expected = (np.abs(x) <= 0.5) & (y >= -1.0) & (y <= 0.05) & (z <= 2.0)
+        np.testing.assert_array_equal(mask, expected)
+        # the mask is built once and shared by every tick's caller, so no caller may edit it
+        assert region.mask(SPEC, level) is mask
+        with pytest.raises(ValueError, match="read-only"):
+            mask[0, 0, 0] = True
 
 
 def test_always_full_and_fixed():
