@@ -191,26 +191,54 @@ def export_weights(training_checkpoint: Path | str, path: Path | str,
 
 # Model config fields that only choose how the weights run; a resumed or initial checkpoint may differ in them.
 RUNTIME_FIELDS = ("decoder", "threshold", "channels_last")
+#: Model config fields that, turned on, add a branch whose output starts at zero, and that branch's weights: the
+#: weights of a model without it start a run with it (`--init`) as the same function, the branch at zero.
+GROWTH_FIELDS = {"half_context": "features.half_context."}
 
 
 def check_same_model(stored: StereoVoxelNetConfig, preset: StereoVoxelNetConfig, path: Path | str,
-                     use: str = "resume with") -> None:
+                     use: str = "resume with", grow: bool = False) -> None:
     """Refuse weights made for another model config than the run's preset (runtime fields aside).
+
+    Args:
+        stored: the model config the weights were made with.
+        preset: the run's model config.
+        path: the checkpoint, for the message.
+        use: what the message tells the user to do with the preset it was made with.
+        grow: also accept weights without a branch of `GROWTH_FIELDS` that the preset turns on.
 
     Raises:
         CheckpointError: one line naming the differing fields.
     """
     a, b = to_dict(stored), to_dict(preset)
-    diff = [f"{k} {a[k]!r} vs {b[k]!r}" for k in a if k not in RUNTIME_FIELDS and a[k] != b[k]]
+    diff = [f"{k} {a[k]!r} vs {b[k]!r}" for k in a if k not in RUNTIME_FIELDS and a[k] != b[k]
+            and not (grow and k in GROWTH_FIELDS and not a[k])]
     if diff:
         raise CheckpointError(f"checkpoint {path} was trained with another model config ({'; '.join(diff)} "
                               f"[checkpoint vs preset]); {use} the preset it was made with")
 
 
+def grow_weights(weights: dict[str, torch.Tensor], stored: StereoVoxelNetConfig, preset: StereoVoxelNetConfig
+                 ) -> dict[str, torch.Tensor]:
+    """`weights` of a `stored` model, completed with the zero-started branches that `preset` adds.
+
+    The branches' weights come from a freshly built `preset` network (zero where the branch adds to a feature),
+    so the grown network computes what the stored one did.
+    """
+    added = [prefix for field, prefix in GROWTH_FIELDS.items() if getattr(preset, field) and not getattr(stored, field)]
+    if not added:
+        return weights
+    fresh = build_model(preset, seed=0).state_dict()
+    grown = dict(weights)
+    grown.update({k: v for k, v in fresh.items() if k.startswith(tuple(added)) and k not in weights})
+    return grown
+
+
 def load_initial_weights(path: Path | str, model_config: StereoVoxelNetConfig) -> dict[str, torch.Tensor]:
     """The weights a new run starts from (`simnav train --init`): a weights-only checkpoint or a training one.
 
-    Only the weights are taken; the new run has its own optimizer, schedule and step count.
+    Only the weights are taken; the new run has its own optimizer, schedule and step count. Weights of a model
+    without a branch of `GROWTH_FIELDS` that the preset turns on start it with that branch at zero.
 
     Raises:
         CheckpointError: unreadable, neither kind of checkpoint, or made for another model config (one line).
@@ -219,8 +247,9 @@ def load_initial_weights(path: Path | str, model_config: StereoVoxelNetConfig) -
     payload = read_payload(path, "initial weights")
     if isinstance(payload, dict) and payload.get("format") == FORMAT:
         require_keys(payload, ("model_config", "state_dict"), path, "initial weights")
-        check_same_model(stored_model_config(payload, path), model_config, path, "start from it with")
-        return dict(payload["state_dict"])
+        stored = stored_model_config(payload, path)
+        check_same_model(stored, model_config, path, "start from it with", grow=True)
+        return grow_weights(dict(payload["state_dict"]), stored, model_config)
     loaded = load_checkpoint(path, expected_config=model_config)
-    check_same_model(loaded.config, model_config, path, "start from it with")
-    return loaded.model.state_dict()
+    check_same_model(loaded.config, model_config, path, "start from it with", grow=True)
+    return grow_weights(loaded.model.state_dict(), loaded.config, model_config)

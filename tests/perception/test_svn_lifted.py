@@ -28,6 +28,11 @@ def tiny_lifted(**changes: object):
     return dataclasses.replace(cfg, input_height_px=TINY_H, input_width_px=TINY_W, fx_px=fx, **changes)
 
 
+def tiny_camera(cfg) -> CameraModel:
+    """The camera of `tiny_lifted()`: its input size and focal length, principal point at the centre."""
+    return CameraModel(TINY_W, TINY_H, cfg.fx_px, cfg.fx_px, (TINY_W - 1) / 2, (TINY_H - 1) / 2, 0.12, 0.05, 20.0)
+
+
 def test_matching_score_peaks_exactly_at_the_voxels_at_the_known_disparity():
     # Right features = left features shifted by d0 px, so every pixel matches at depth f*b/d0 and nowhere else.
     rig = PinholeRig(64, 32, 40.0, 40.0, 31.5, 15.5, 0.12)
@@ -113,7 +118,7 @@ def test_lifted_network_learns_a_fixed_batch():
 
 def test_a_checkpoint_of_one_architecture_is_refused_as_the_other(tmp_path):
     cfg = tiny_lifted()
-    camera = CameraModel(TINY_W, TINY_H, cfg.fx_px, cfg.fx_px, (TINY_W - 1) / 2, (TINY_H - 1) / 2, 0.12, 0.05, 20.0)
+    camera = tiny_camera(cfg)
     path = save_checkpoint(tmp_path / "lifted.pt", build_model(cfg), cfg, camera)
     assert type(load_checkpoint(path, camera, cfg).model).__name__ == "LiftedStereoNet"
     paper = dataclasses.replace(cfg, architecture="paper")
@@ -151,3 +156,41 @@ def test_a_decision_threshold_folded_into_the_heads_gives_the_same_octree_at_one
         assert torch.equal(occupied, p_fold >= 0.5), f"level {level}"
     with pytest.raises(ValueError, match="in \\(0, 1\\)"):
         folded.move_decision_threshold(1.0)
+
+
+def test_a_network_grown_with_half_context_starts_as_the_same_function_and_counts_its_macs(tmp_path):
+    from simnav.training.state import load_initial_weights
+
+    torch.manual_seed(0)
+    plain_cfg = tiny_lifted()
+    plain = build_model(plain_cfg, seed=3).eval()
+    path = save_checkpoint(tmp_path / "plain.pt", plain, plain_cfg, tiny_camera(plain_cfg))
+    grown_cfg = tiny_lifted(half_context=True)
+    grown = build_model(grown_cfg, seed=5)
+    grown.load_state_dict(load_initial_weights(path, grown_cfg))
+    grown.eval()
+    left, right = images(1)
+    a, b = plain.infer(left, right), grown.infer(left, right)
+    for pa, pb in zip(a.probabilities, b.probabilities, strict=True):
+        assert torch.equal(pa, pb)
+    # The branch is a 1x1 conv (32 -> 16 channels) at 1/4 resolution, then a bilinear 2x upsampling of its
+    # output (four taps per half-resolution element), on both images.
+    quarter_elements = 2 * 16 * (TINY_H // 4) * (TINY_W // 4)
+    half_elements = 2 * 16 * (TINY_H // 2) * (TINY_W // 2)
+    assert b.macs["features"] - a.macs["features"] == quarter_elements * 32 + half_elements * 4
+    # The branch trains: its weights get a gradient once the 64^3 level is decoded.
+    grown.train()
+    out = grown(left, right)
+    out.probabilities[-1].sum().backward()
+    assert grown.features.half_context[0].weight.grad.abs().sum() > 0
+
+
+def test_weights_with_half_context_do_not_start_a_network_without_it(tmp_path):
+    from simnav.training.state import load_initial_weights
+
+    cfg = tiny_lifted(half_context=True)
+    path = save_checkpoint(tmp_path / "context.pt", build_model(cfg), cfg, tiny_camera(cfg))
+    with pytest.raises(CheckpointError, match="half_context True vs False"):
+        load_initial_weights(path, tiny_lifted())
+    # The checkpoint itself carries the branch: it loads and runs with its own config.
+    assert load_checkpoint(path).config.half_context

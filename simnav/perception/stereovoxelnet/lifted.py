@@ -97,9 +97,17 @@ class MatchingFeatures(nn.Module):
     """Shared 2D feature extractor: (B, 3, H, W) -> (B, 16, H/2, W/2) and (B, 32, H/4, W/4).
 
     The last layer of each output is a plain (biased) 1x1 conv: correlation needs signed features.
+
+    Args:
+        half_context: also add the quarter-resolution body's features to the half-resolution output (a 1x1 conv,
+            then bilinear 2x upsampling). Without it a half-resolution feature sees only the stem's 7x7 input px,
+            too little to match on textureless or repetitive surfaces. The upsampling puts half-resolution pixel i
+            at quarter-resolution i / 2 - 1/4 instead of i / 2 (one input px); the offset is the same in both
+            eyes, so it moves no disparity. The conv starts at zero: a network grown from weights without the
+            branch starts as the same function (`simnav train --init`).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, half_context: bool = False) -> None:
         super().__init__()
         self.stem = nn.Sequential(conv_bn(3, 16, 3, 2, 1), nn.ReLU(inplace=True),
                                   conv_bn(16, 16, 3, 1, 1), nn.ReLU(inplace=True))
@@ -107,11 +115,25 @@ class MatchingFeatures(nn.Module):
         self.down = nn.Sequential(conv_bn(16, QUARTER_CHANNELS, 3, 2, 1), nn.ReLU(inplace=True))
         self.body = nn.Sequential(ResidualBlock2d(QUARTER_CHANNELS), ResidualBlock2d(QUARTER_CHANNELS, 2))
         self.quarter_out = nn.Conv2d(QUARTER_CHANNELS, QUARTER_CHANNELS, 1)
+        self.half_context = (nn.Sequential(nn.Conv2d(QUARTER_CHANNELS, HALF_CHANNELS, 1),
+                                           nn.Upsample(scale_factor=2.0, mode="bilinear", align_corners=False))
+                             if half_context else None)
+        self.zero_half_context()
+
+    def zero_half_context(self) -> None:
+        """Set the context branch's conv to zero (after any re-initialisation of the whole model)."""
+        if self.half_context is not None:
+            nn.init.zeros_(self.half_context[0].weight)
+            nn.init.zeros_(self.half_context[0].bias)
 
     def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(B, 3, H, W) normalised images -> (half, quarter) feature maps."""
         x = self.stem(images)
-        return self.half_out(x), self.quarter_out(self.body(self.down(x)))
+        body = self.body(self.down(x))
+        half = self.half_out(x)
+        if self.half_context is not None:
+            half = half + self.half_context(body)
+        return half, self.quarter_out(body)
 
 
 def matching_volume(left: torch.Tensor, right: torch.Tensor, planes: int) -> torch.Tensor:
@@ -213,7 +235,7 @@ class LiftedStereoNet(nn.Module):
         if config.architecture != "lifted":
             raise ValueError(f"LiftedStereoNet needs architecture lifted, got {config.architecture}")
         self.config = config
-        self.features = MatchingFeatures()
+        self.features = MatchingFeatures(config.half_context)
         lifted_in = config.lift_groups * config.lift_samples + LEFT_CHANNELS + GEOMETRY_CHANNELS
         self.embed3 = Embedding(lifted_in)
         self.embed4 = Embedding(lifted_in)
@@ -226,6 +248,7 @@ class LiftedStereoNet(nn.Module):
         self.decoder = OctreeGate(config.decoder, config.threshold)
         self.planes = tuple(range(MATCH_PLANES))
         init_weights(self)
+        self.features.zero_half_context()
         for head in (self.head1, self.head2, self.level3.head, self.level4.head):
             nn.init.constant_(head.bias, PRIOR_LOGIT)
         self._register_projections()

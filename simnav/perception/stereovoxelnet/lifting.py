@@ -23,14 +23,12 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 
-from simnav.perception.stereovoxelnet.macs import MacSink
+from simnav.perception.stereovoxelnet.macs import BILINEAR_MACS, MacSink
 
 #: Geometry channels appended to the matching features: field-of-view mask, scaled y, scaled z.
 GEOMETRY_CHANNELS = 3
 #: Depths nearer than this are clamped before dividing (m); the nearest voxels' near faces lie at z = 0.
 MIN_DEPTH_M = 0.05
-#: MACs of one bilinear sample of one channel (four taps).
-BILINEAR_MACS = 4
 
 
 @dataclass(frozen=True)

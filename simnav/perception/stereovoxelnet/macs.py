@@ -38,8 +38,14 @@ def linear_macs(rows: int, in_features: int, out_features: int) -> int:
     return int(rows) * int(in_features) * int(out_features)
 
 
+#: MACs of one bilinear sample of one channel (four taps).
+BILINEAR_MACS = 4
+
+
 def module_macs(module: nn.Module, inp: torch.Tensor, out: torch.Tensor) -> int:
-    """Executed MACs of one call of a dense Conv2d/Conv3d/ConvTranspose3d/Linear module; 0 for anything else."""
+    """Executed MACs of one call of a counted module (conv, linear, bilinear upsampling); 0 for anything else."""
+    if isinstance(module, nn.Upsample):
+        return out.numel() * BILINEAR_MACS if module.mode == "bilinear" else 0
     if isinstance(module, (nn.ConvTranspose2d, nn.ConvTranspose3d)):
         return conv_transpose_macs(inp.numel(), module.out_channels // module.groups, math.prod(module.kernel_size))
     if isinstance(module, (nn.Conv2d, nn.Conv3d)):
@@ -76,11 +82,11 @@ class MacSink:
         return int(sum(self.macs.values()))
 
 
-_COUNTED = (nn.Conv2d, nn.Conv3d, nn.ConvTranspose2d, nn.ConvTranspose3d, nn.Linear)
+_COUNTED = (nn.Conv2d, nn.Conv3d, nn.ConvTranspose2d, nn.ConvTranspose3d, nn.Linear, nn.Upsample)
 
 
 class MacHooks:
-    """Forward hooks on every dense conv/linear module of a model that add their MACs to the active sink.
+    """Forward hooks on every dense conv/linear/upsampling module of a model that add their MACs to the active sink.
 
     The hooks cost a few microseconds per call and do nothing while no sink is attached.
     """
