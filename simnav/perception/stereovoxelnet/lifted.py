@@ -7,6 +7,7 @@ and only the matching score and the occupancy decision are learned. The octree s
 sparse decoder that computes only below occupied voxels, and early exit through `max_level`.
 
     left, right (B, 3, H, W) -> MatchingFeatures (shared) -> half (B, 16, H/2, W/2), quarter (B, 32, H/4, W/4)
+        (with `half_context`, half += up2(conv1x1(the quarter body)): context for the 64^3 level's matching)
     lifting (32^3, every voxel in view; coordinates fixed per camera and ROI, buffers):
         quarter maps -> matching_features (8-group correlation x K depth samples, 8 left channels, 3 geometry)
         -> Linear + BN + ReLU -> E3 (B, 16, 32, 32, 32), 0 outside the field of view
