@@ -194,6 +194,9 @@ RUNTIME_FIELDS = ("decoder", "threshold", "channels_last")
 #: Model config fields that, turned on, add a branch whose output starts at zero, and that branch's weights: the
 #: weights of a model without it start a run with it (`--init`) as the same function, the branch at zero.
 GROWTH_FIELDS = {"half_context": "features.half_context."}
+#: Model config fields that move where the lifted network samples, not the shapes of its weights: weights made with
+#: one value start a run with another (`--init`; the run fine-tunes them to it), but a run resumes only as it began.
+RESAMPLING_FIELDS = ("lift_min_span_px",)
 
 
 def check_same_model(stored: StereoVoxelNetConfig, preset: StereoVoxelNetConfig, path: Path | str,
@@ -205,14 +208,15 @@ def check_same_model(stored: StereoVoxelNetConfig, preset: StereoVoxelNetConfig,
         preset: the run's model config.
         path: the checkpoint, for the message.
         use: what the message tells the user to do with the preset it was made with.
-        grow: also accept weights without a branch of `GROWTH_FIELDS` that the preset turns on.
+        grow: also accept weights without a branch of `GROWTH_FIELDS` that the preset turns on, and other values
+            of `RESAMPLING_FIELDS` (for `--init`).
 
     Raises:
         CheckpointError: one line naming the differing fields.
     """
     a, b = to_dict(stored), to_dict(preset)
     diff = [f"{k} {a[k]!r} vs {b[k]!r}" for k in a if k not in RUNTIME_FIELDS and a[k] != b[k]
-            and not (grow and k in GROWTH_FIELDS and not a[k])]
+            and not (grow and ((k in GROWTH_FIELDS and not a[k]) or k in RESAMPLING_FIELDS))]
     if diff:
         raise CheckpointError(f"checkpoint {path} was trained with another model config ({'; '.join(diff)} "
                               f"[checkpoint vs preset]); {use} the preset it was made with")

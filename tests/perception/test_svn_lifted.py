@@ -28,6 +28,20 @@ def tiny_lifted(**changes: object):
     return dataclasses.replace(cfg, input_height_px=TINY_H, input_width_px=TINY_W, fx_px=fx, **changes)
 
 
+def test_a_voxel_narrower_than_the_minimum_span_spreads_its_depth_samples_over_it():
+    rig = PinholeRig(448, 256, 188.0, 188.0, 223.5, 127.5, 0.12)
+    fb = 188.0 * 0.12
+    centres = torch.tensor([[0.0, 0.0, 6.0], [0.0, 0.0, 0.5]])
+    own = voxel_rays(centres, 0.2, rig, samples=5)
+    wide = voxel_rays(centres, 0.2, rig, samples=5, min_span_px=4.0)
+    # At 6 m the voxel spans fb/5.9 - fb/6.1 = 0.13 px: its samples spread to 4 px around its centre's disparity,
+    # nearest (largest disparity) first.
+    assert wide.disparity_px[0].tolist() == pytest.approx([fb / 6.0 + d for d in (2.0, 1.0, 0.0, -1.0, -2.0)])
+    # At 0.5 m it spans fb/0.4 - fb/0.6 = 18.8 px, more than the minimum: its own depth span is kept.
+    assert torch.equal(wide.disparity_px[1], own.disparity_px[1])
+    assert torch.equal(wide.u_px, own.u_px) and torch.equal(wide.in_view, own.in_view)
+
+
 def tiny_camera(cfg) -> CameraModel:
     """The camera of `tiny_lifted()`: its input size and focal length, principal point at the centre."""
     return CameraModel(TINY_W, TINY_H, cfg.fx_px, cfg.fx_px, (TINY_W - 1) / 2, (TINY_H - 1) / 2, 0.12, 0.05, 20.0)
@@ -183,6 +197,17 @@ def test_a_network_grown_with_half_context_starts_as_the_same_function_and_count
     out = grown(left, right)
     out.probabilities[-1].sum().backward()
     assert grown.features.half_context[0].weight.grad.abs().sum() > 0
+
+
+def test_weights_of_one_sampling_span_start_a_run_with_another_but_do_not_resume_it(tmp_path):
+    from simnav.training.state import check_same_model, load_initial_weights
+
+    cfg = tiny_lifted()
+    path = save_checkpoint(tmp_path / "own-span.pt", build_model(cfg), cfg, tiny_camera(cfg))
+    wider = tiny_lifted(lift_min_span_px=1.0)
+    assert build_model(wider).state_dict().keys() == load_initial_weights(path, wider).keys()
+    with pytest.raises(CheckpointError, match="lift_min_span_px 0.0 vs 1.0"):
+        check_same_model(cfg, wider, path)
 
 
 def test_weights_with_half_context_do_not_start_a_network_without_it(tmp_path):

@@ -293,7 +293,8 @@ class LiftedStereoNet(nn.Module):
         extent = grid.n_voxels * grid.voxel_size_m
         for level, stride in ((3, 4), (4, 2)):
             centres = torch.from_numpy(grid.centres(level)).reshape(-1, 3).float()
-            rays = voxel_rays(centres, grid.level_voxel_size_m(level), rig, cfg.lift_samples)
+            rays = voxel_rays(centres, grid.level_voxel_size_m(level), rig, cfg.lift_samples,
+                              cfg.lift_min_span_px * stride)
             hw = (cfg.input_height_px // stride, cfg.input_width_px // stride)
             left = normalized_coords(rays.u_px, rays.v_px, stride, hw)
             right = normalized_coords(rays.u_px[:, None] - rays.disparity_px, rays.v_px[:, None].expand_as(

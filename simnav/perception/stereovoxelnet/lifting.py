@@ -76,7 +76,8 @@ def depth_fractions(samples: int) -> torch.Tensor:
     return torch.linspace(-0.5, 0.5, samples)
 
 
-def voxel_rays(centres_m: torch.Tensor, voxel_size_m: float, rig: PinholeRig, samples: int) -> VoxelRays:
+def voxel_rays(centres_m: torch.Tensor, voxel_size_m: float, rig: PinholeRig, samples: int,
+               min_span_px: float = 0.0) -> VoxelRays:
     """Project voxel centres into the left image and sample their depth span as disparities.
 
     Args:
@@ -84,6 +85,11 @@ def voxel_rays(centres_m: torch.Tensor, voxel_size_m: float, rig: PinholeRig, sa
         voxel_size_m: voxel edge (m): the depth span sampled along each ray.
         rig: the camera at the network input size.
         samples: K depth samples per voxel.
+        min_span_px: the samples of a voxel whose disparity span (near face to far face) is narrower than this
+            (input px) are spread evenly over this span instead, centred on the centre's disparity. A far voxel
+            spans a few hundredths of a feature px, so its samples all read the same correlation, whether the
+            surface lies in it or well beyond; spread wider, they show which side of the voxel the peak is on.
+            0 samples the voxel's own span only.
 
     Returns:
         VoxelRays of the N centres.
@@ -92,8 +98,14 @@ def voxel_rays(centres_m: torch.Tensor, voxel_size_m: float, rig: PinholeRig, sa
     zc = z.clamp(min=MIN_DEPTH_M)
     u = rig.fx_px * x / zc + rig.cx_px
     v = rig.fy_px * y / zc + rig.cy_px
-    zk = (z[:, None] + voxel_size_m * depth_fractions(samples).to(centres_m)[None]).clamp(min=MIN_DEPTH_M)
+    fractions = depth_fractions(samples).to(centres_m)
+    zk = (z[:, None] + voxel_size_m * fractions[None]).clamp(min=MIN_DEPTH_M)
     disparity = rig.fx_px * rig.baseline_m / zk
+    if min_span_px > 0 and samples > 1:
+        centre = rig.fx_px * rig.baseline_m / zc
+        widened = centre[:, None] - min_span_px * fractions[None]  # near (larger disparity) first, as zk
+        narrow = (disparity[:, 0] - disparity[:, -1]) < min_span_px
+        disparity = torch.where(narrow[:, None], widened, disparity)
     in_view = (z > 0) & (u >= 0) & (u <= rig.width_px - 1) & (v >= 0) & (v <= rig.height_px - 1)
     return VoxelRays(u, v, disparity, in_view)
 

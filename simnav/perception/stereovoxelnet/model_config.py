@@ -74,6 +74,11 @@ class StereoVoxelNetConfig:
     channels_last: bool = spec(True, doc="run the 2D layers in channels_last memory format (3-4x faster on CPU)")
     lift_samples: int = spec(5, ge=1, le=16, doc="lifted: depth samples per voxel, near face to far face")
     lift_groups: int = spec(8, choices=(1, 2, 4, 8, 16), doc="lifted: group-wise correlation groups")
+    lift_min_span_px: float = spec(0.0, ge=0.0, le=8.0,
+                                   doc="lifted: the depth samples of a voxel cover at least this many feature px "
+                                       "of disparity, centred on its own (0 = the voxel's depth span only): a far "
+                                       "voxel's span is a few hundredths of a px, too little to tell a surface "
+                                       "in it from one beyond it")
     half_context: bool = spec(False, doc="lifted: add the quarter-resolution features (1x1 conv, upsampled 2x) to "
                                          "the half-resolution maps the 64^3 level matches on, so its matching "
                                          "sees more than the two-layer stem's 7 px")
