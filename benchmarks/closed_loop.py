@@ -79,6 +79,10 @@ def main() -> None:
             delay = statistics.median(float(r["latency_s"]) for r in steps) * 1e3
             rows.append((backend, f"{rtf:.2f}", f"{len(steps)} of {ticks}", *(f"{v:.1f}" for v in medians),
                          f"{delay:.0f}", f"{gmacs:.2f}", outcome))
+        # Let the workers exit on their own: the context manager's terminate() leaves the resource tracker
+        # warning of a leaked semaphore.
+        pool.close()
+        pool.join()
     cfg = load_config(overrides=args.overrides)
     latency = cfg.trial.latency + (f" ({cfg.trial.device})" if cfg.trial.latency == "device" else "")
     print(f"machine: {machine()}")
