@@ -40,7 +40,7 @@ def export_tree(revision: str, into: Path) -> Path:
     """The source tree of `revision`: "." is the working tree itself, anything else is `git archive`d into `into`."""
     if revision == ".":
         return REPO
-    into.mkdir(parents=True)
+    into.mkdir()
     archive = subprocess.run(["git", "-C", str(REPO), "archive", revision], capture_output=True, check=False)
     if archive.returncode != 0:
         raise SystemExit(f"error: git archive {revision}: {archive.stderr.decode().strip()}")
@@ -100,6 +100,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="simnav-throughput-") as tmp:
         for index, revision in enumerate(args.revisions):
             work = Path(tmp) / f"rev{index}"
+            work.mkdir()
             tree = export_tree(revision, work / "tree")
             out = work / "out"
             wall = run_sweep_with(tree, sweep_file(tree, worlds, timeout, args.checkpoint.resolve(), work), out,
