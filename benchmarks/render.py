@@ -18,6 +18,12 @@ levels), with the machine and its load. `--figure PATH` also writes the first po
 EGL, their absolute difference x4) as a PNG.
 
     python benchmarks/render.py --parity --world barn:1 --figure docs/figures/renderer-parity.png
+
+`--culling` times TinyRenderer pairs with and without view-frustum culling (`simnav.sim.culling`) at 448x256 on
+several worlds, from the same random poses interleaved, sensor model off: ms per stereo pair, bodies hidden, and
+whether every image, depth map and segmentation is bit-identical.
+
+    python benchmarks/render.py --culling --worlds barn:1 barn:101 barn:201 office warehouse
 """
 
 from __future__ import annotations
@@ -210,6 +216,47 @@ def parity(world: str, frames: int, figure: Path | None, width: int = 448, heigh
         print(f"wrote {figure}")
 
 
+def culling(worlds: list[str], frames: int, width: int = 448, height: int = 256, fx: float = 188.0) -> None:
+    """Print the culled-against-full TinyRenderer table (see the module docstring)."""
+    cfg = replace(SimnavConfig(), camera={"width_px": width, "height_px": height, "fx_px": fx, "fy_px": fx,
+                                          "renderer": "tiny"})
+    print(f"machine: {machine()}")
+    print(f"before: {load()}")
+    rows = []
+    rng = np.random.default_rng(0)
+    for world in worlds:
+        with open_scene(world, cfg) as scene:
+            rig, culler = scene.rig, scene.rig.culler
+            rig.sensor = None
+            xmin, ymin, xmax, ymax = scene.world.spec.bounds_xy
+            culled, full, hidden, identical = [], [], [], True
+            for k in range(frames + 1):
+                world_T_robot = Pose2D(rng.uniform(xmin, xmax), rng.uniform(ymin, ymax),
+                                       rng.uniform(-np.pi, np.pi)).matrix()
+                world_T_cam = world_T_robot @ rig.robot_T_cam
+                hidden.append(int(culler.outside([world_T_cam, world_T_cam @ rig.left_T_right]).sum()))
+                frames_of = []
+                for use, times in ((culler, culled), (None, full)):
+                    rig.culler = use
+                    t0 = time.perf_counter()
+                    frames_of.append(rig.render(world_T_robot))
+                    if k:  # the first pose warms up (texture upload, first allocations)
+                        times.append(time.perf_counter() - t0)
+                a, b = frames_of
+                identical &= all(np.array_equal(x, y) for x, y in (
+                    (a.left_rgb, b.left_rgb), (a.right_rgb, b.right_rgb), (a.depth_m, b.depth_m),
+                    (a.segmentation, b.segmentation)))
+            rig.culler = culler
+            ms_culled, ms_full = 1e3 * statistics.median(culled), 1e3 * statistics.median(full)
+            rows.append((world, str(len(culler.body_ids)), f"{statistics.median(hidden):.0f}", f"{ms_full:.1f}",
+                         f"{ms_culled:.1f}", f"{ms_full / ms_culled:.2f}x", "yes" if identical else "NO"))
+    print(f"after: {load()}")
+    print(f"TinyRenderer, {width}x{height} px, {frames} random poses per world (+1 warm-up), sensor model off; "
+          f"ms: median of StereoRig.render (both eyes, with segmentation and metric depth)\n")
+    print(markdown_table(("world", "static bodies", "hidden (median)", "ms per pair, all drawn", "ms per pair, culled",
+                          "speed-up", "bit-identical frames"), rows))
+
+
 def write_figure(path: Path, tiny: np.ndarray, egl: np.ndarray) -> None:
     """TinyRenderer | EGL | 4 x |difference| side by side, labelled, as a PNG (RGB inputs, uint8).
 
@@ -239,6 +286,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--parity", action="store_true", help="compare EGL against TinyRenderer instead")
     parser.add_argument("--world", default="barn:1", help="world of --parity (default barn:1)")
     parser.add_argument("--figure", type=Path, default=None, help="--parity: write the side-by-side PNG here")
+    parser.add_argument("--culling", action="store_true", help="time view-frustum culling instead")
+    parser.add_argument("--worlds", nargs="+", default=["barn:1", "barn:101", "barn:201", "office", "warehouse"],
+                        help="worlds of --culling")
     parser.add_argument("--frames", type=int, default=None, help="frames per configuration (default 30, quick 5)")
     parser.add_argument("--renderers", default="tiny,egl", help="comma-separated: tiny, egl")
     parser.add_argument("--scene", choices=("world", "standin"), default="world",
@@ -247,6 +297,9 @@ def main(argv: list[str] | None = None) -> None:
     frames = args.frames or (5 if args.quick else 30)
     if args.parity:
         parity(args.world, args.frames or (5 if args.quick else 20), args.figure)
+        return
+    if args.culling:
+        culling(args.worlds, args.frames or (5 if args.quick else 20))
         return
     resolutions = RESOLUTIONS[:2] if args.quick else RESOLUTIONS
 

@@ -107,7 +107,7 @@ def open_scene(world: str | WorldSpec, cfg: SimnavConfig, pose: Pose2D | None = 
             raise PoseError(f"pose ({pose.x_m:g}, {pose.y_m:g}, {pose.yaw_rad:g}) puts the robot inside {names} "
                             f"in world '{spec.name}'; pick a free pose")
         rig = StereoRig(client, camera, cfg.mount, SensorModel(cfg.sensor, sensor_rng), cfg.camera.renderer,
-                        built.lighting)
+                        built.lighting, static_bodies=list(built.body_names))
         monitor = CollisionMonitor(client, robot.body_id, [built.ground_id], built.body_names)
     except BaseException:
         disconnect(client)

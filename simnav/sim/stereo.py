@@ -10,9 +10,11 @@ Conventions:
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import cv2
@@ -22,6 +24,7 @@ import pybullet as p
 from simnav.config import CameraMountConfig
 from simnav.errors import SimnavError
 from simnav.sim.client import renderer_flag
+from simnav.sim.culling import ViewCuller
 from simnav.sim.parity import match_tiny
 from simnav.sim.sensor_model import SensorModel
 from simnav.types import CameraModel, Lighting, StereoFrame
@@ -148,7 +151,8 @@ class StereoRig:
     """
 
     def __init__(self, client: int, camera: CameraModel, mount: CameraMountConfig, sensor: SensorModel | None = None,
-                 renderer: str = "tiny", lighting: Lighting | None = None, match_tiny_renderer: bool = True) -> None:
+                 renderer: str = "tiny", lighting: Lighting | None = None, match_tiny_renderer: bool = True,
+                 static_bodies: Sequence[int] = ()) -> None:
         """Set up the rig.
 
         Args:
@@ -163,6 +167,9 @@ class StereoRig:
             match_tiny_renderer: for "egl", reshade each image to TinyRenderer's light model and background
                 (`simnav.sim.parity.match_tiny`) so the two renderers give the same images within the tolerance
                 of docs/results/renderers.md; False returns the plugin's raw images. No effect for "tiny".
+            static_bodies: bodies that never move; with "tiny", those outside both eyes' view are hidden while a
+                pair renders (`simnav.sim.culling`: the same images, fewer bodies drawn). `culler` is None
+                without them or with "egl"; set it to None to draw every body.
 
         Raises:
             SimnavError: for invalid intrinsics or an unknown renderer.
@@ -180,6 +187,7 @@ class StereoRig:
         self.left_T_right[0, 3] = camera.baseline_m
         self.projection = projection_matrix(camera, renderer)
         self.match_tiny_renderer = bool(match_tiny_renderer) and renderer == "egl"
+        self.culler = ViewCuller(client, static_bodies, camera) if static_bodies and renderer == "tiny" else None
 
     def set_lighting(self, lighting: Lighting) -> None:
         """Use `lighting` for the following renders (the lighting randomisation hook)."""
@@ -194,6 +202,15 @@ class StereoRig:
         li = self.lighting
         return {"lightDirection": li.direction, "lightColor": li.color, "lightAmbientCoeff": li.ambient,
                 "lightDiffuseCoeff": li.diffuse, "lightSpecularCoeff": li.specular, "shadow": int(li.shadows)}
+
+    def _culled(self, world_T_cam: np.ndarray) -> contextlib.AbstractContextManager:
+        """A block in which the static bodies neither eye can see are hidden (nothing when culling is off).
+
+        Shadows turn culling off: a body outside the view can cast a shadow into it.
+        """
+        if self.culler is None or self.lighting.shadows:
+            return contextlib.nullcontext()
+        return self.culler.hidden([world_T_cam, world_T_cam @ self.left_T_right])
 
     def _get_image(self, world_T_cam: np.ndarray, segmentation: bool) -> _RawImage:
         flags = 0 if segmentation else p.ER_NO_SEGMENTATION_MASK
@@ -210,8 +227,9 @@ class StereoRig:
     def render_world(self, world_T_cam: np.ndarray, time_s: float = 0.0) -> StereoFrame:
         """Render the pair with the left optical frame at `world_T_cam` (4, 4), e.g. for a free-flying camera."""
         world_T_cam = np.asarray(world_T_cam, dtype=np.float64)
-        left = self._get_image(world_T_cam, segmentation=True)
-        right = self._get_image(world_T_cam @ self.left_T_right, segmentation=False)
+        with self._culled(world_T_cam):
+            left = self._get_image(world_T_cam, segmentation=True)
+            right = self._get_image(world_T_cam @ self.left_T_right, segmentation=False)
         # cv2 drops the alpha channel about 5x faster than a numpy slice-and-copy.
         left_rgb = cv2.cvtColor(left.rgba, cv2.COLOR_RGBA2RGB)
         right_rgb = cv2.cvtColor(right.rgba, cv2.COLOR_RGBA2RGB)
@@ -247,7 +265,8 @@ class StereoRig:
     def render_bare_pair_for_benchmark(self, world_T_robot: np.ndarray) -> float:
         """Time two bare getCameraImage calls (left with segmentation, right without) from the robot pose.
 
-        This is the floor `render` is measured against: the same renderer calls with no post-processing.
+        This is the floor `render` is measured against: the same renderer calls (culled alike) with no
+        post-processing.
 
         Returns:
             Wall time of the two calls (s).
@@ -258,8 +277,10 @@ class StereoRig:
         light = self._light_kwargs()
         w, h = self.camera.width_px, self.camera.height_px
         t0 = time.perf_counter()
-        p.getCameraImage(w, h, viewMatrix=view_l, projectionMatrix=self.projection, renderer=self._renderer_flag,
-                         physicsClientId=self._client, **light)
-        p.getCameraImage(w, h, viewMatrix=view_r, projectionMatrix=self.projection, renderer=self._renderer_flag,
-                         flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=self._client, **light)
+        with self._culled(world_T_cam):
+            p.getCameraImage(w, h, viewMatrix=view_l, projectionMatrix=self.projection,
+                             renderer=self._renderer_flag, physicsClientId=self._client, **light)
+            p.getCameraImage(w, h, viewMatrix=view_r, projectionMatrix=self.projection,
+                             renderer=self._renderer_flag, flags=p.ER_NO_SEGMENTATION_MASK,
+                             physicsClientId=self._client, **light)
         return time.perf_counter() - t0
