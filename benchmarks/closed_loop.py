@@ -6,6 +6,8 @@ on one world for a fixed simulated time per backend, then reads each trial's ste
 ticks that ran the stage (a tick the agent was still busy for is skipped: nothing rendered or perceived).
 With `--side-by-side N`, N copies of each trial run at once in separate processes (as `simnav sweep --workers
 N` runs them), each with cores / N perception threads; the row gives the slowest copy's real-time factor.
+Each backend runs with both eyes rendered in the trial's process and with `camera.parallel_eyes` (the right eye
+in a second process that holds a copy of the world; the same images); `--parallel-eyes off|on` runs one of them.
 
     python benchmarks/closed_loop.py                   # 20 s of simulated time per backend on barn:1
     python benchmarks/closed_loop.py --quick           # 5 s
@@ -45,6 +47,28 @@ def run_one(world: str, overrides: list[str], out: str) -> tuple[float, list[dic
     return m.real_time_factor, read_steps(Path(out) / "steps.csv"), m.macs_per_tick / 1e9, m.outcome, ticks
 
 
+def measure(pool: mp.pool.Pool, world: str, backend: str, parallel_eyes: bool, sim_s: float, threads: int,
+            copies: int, extra: list[str], tmp: Path) -> tuple[str, ...]:
+    """One table row after the label: `copies` trials at once; the slowest copy's RTF and per-stage medians."""
+    overrides = [format_override("perception.backend", backend), format_override("trial.timeout_s", sim_s),
+                 "trial.progress=false", "trial.stuck_time_s=1000", format_override("perception.threads", threads),
+                 format_override("camera.parallel_eyes", parallel_eyes), *extra]
+    try:
+        results = pool.starmap(run_one, [(world, overrides, str(tmp / f"{backend}-{parallel_eyes}-{i}"))
+                                         for i in range(copies)])
+    except SimnavError as exc:
+        return (f"skipped: {exc}", *[""] * 9)
+    rtf, steps, gmacs, outcome, ticks = min(results, key=lambda r: r[0])
+    perceived = [r for r in steps if int(r["level"]) > 0]
+    medians = []
+    for column in COMPONENTS:
+        ticks_of_stage = perceived if column in PERCEPTION_COLUMNS else steps
+        medians.append(statistics.median(float(r[column]) for r in ticks_of_stage) if ticks_of_stage else math.nan)
+    delay = statistics.median(float(r["latency_s"]) for r in steps) * 1e3
+    return (f"{rtf:.2f}", f"{len(steps)} of {ticks}", *(f"{v:.1f}" for v in medians), f"{delay:.0f}",
+            f"{gmacs:.2f}", outcome)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--world", default="barn:1")
@@ -53,32 +77,20 @@ def main() -> None:
     parser.add_argument("--side-by-side", type=int, default=1, help="copies of each trial run at once")
     parser.add_argument("--set", action="append", default=[], dest="overrides", help="config override; repeatable")
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--parallel-eyes", choices=("off", "on", "both"), default="both",
+                        help="camera.parallel_eyes for each backend's trials (default both, one row each)")
     args = parser.parse_args()
+    eye_settings = {"off": [False], "on": [True], "both": [False, True]}[args.parallel_eyes]
     sim_s = 5.0 if args.quick else args.sim_seconds
     copies = max(1, args.side_by_side)
     threads = max(1, (os.cpu_count() or 1) // copies)
     rows = []
     with tempfile.TemporaryDirectory() as tmp, mp.get_context("spawn").Pool(copies) as pool:
         for backend in args.backends:
-            overrides = [format_override("perception.backend", backend), format_override("trial.timeout_s", sim_s),
-                         "trial.progress=false", "trial.stuck_time_s=1000",
-                         format_override("perception.threads", threads), *args.overrides]
-            try:
-                results = pool.starmap(run_one, [(args.world, overrides, str(Path(tmp) / f"{backend}-{i}"))
-                                                 for i in range(copies)])
-            except SimnavError as exc:
-                rows.append((backend, f"skipped: {exc}", *[""] * 9))
-                continue
-            rtf, steps, gmacs, outcome, ticks = min(results, key=lambda r: r[0])
-            perceived = [r for r in steps if int(r["level"]) > 0]
-            medians = []
-            for column in COMPONENTS:
-                ticks_of_stage = perceived if column in PERCEPTION_COLUMNS else steps
-                medians.append(statistics.median(float(r[column]) for r in ticks_of_stage) if ticks_of_stage
-                               else math.nan)
-            delay = statistics.median(float(r["latency_s"]) for r in steps) * 1e3
-            rows.append((backend, f"{rtf:.2f}", f"{len(steps)} of {ticks}", *(f"{v:.1f}" for v in medians),
-                         f"{delay:.0f}", f"{gmacs:.2f}", outcome))
+            for parallel in eye_settings:
+                label = f"{backend}, {'eyes in 2 processes' if parallel else 'eyes in 1 process'}"
+                rows.append((label, *measure(pool, args.world, backend, parallel, sim_s, threads, copies,
+                                             args.overrides, Path(tmp))))
         # Let the workers exit on their own: the context manager's terminate() leaves the resource tracker
         # warning of a leaked semaphore.
         pool.close()

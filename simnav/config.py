@@ -110,6 +110,10 @@ class CameraConfig:
                          doc="tiny: TinyRenderer (CPU, one thread); egl: pybullet's EGL plugin, its images matched "
                              "to TinyRenderer's (docs/results/renderers.md); auto: egl where its plugin loads, "
                              "else tiny. A run records the renderer it used, never auto")
+    parallel_eyes: bool = spec(False, doc="tiny: render the right eye in a second process that holds a copy of the "
+                                          "world, in parallel with the left (the same images; the pair in about "
+                                          "one eye's time when a core is free). Leave off for sweeps that already "
+                                          "run a trial per core")
 
     def __post_init__(self) -> None:
         # A pinhole camera sees less than 180 degrees; past 170 the renderer's images are meaningless.

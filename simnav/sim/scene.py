@@ -12,6 +12,7 @@ from simnav.config import SimnavConfig, replace
 from simnav.errors import PoseError
 from simnav.sim.client import connect, disconnect, resolve_renderer
 from simnav.sim.contacts import CollisionMonitor, bodies_touching
+from simnav.sim.eye_process import RightEyeProcess
 from simnav.sim.robot import JackalRobot
 from simnav.sim.sensor_model import SensorModel
 from simnav.sim.stereo import StereoRig
@@ -54,7 +55,8 @@ class Scene:
         p.stepSimulation(physicsClientId=self.client)
 
     def close(self) -> None:
-        """Disconnect the physics client."""
+        """Stop the right-eye process, if any, and disconnect the physics client."""
+        self.rig.close()
         disconnect(self.client)
 
     def __enter__(self) -> Scene:
@@ -109,6 +111,8 @@ def open_scene(world: str | WorldSpec, cfg: SimnavConfig, pose: Pose2D | None = 
         rig = StereoRig(client, camera, cfg.mount, SensorModel(cfg.sensor, sensor_rng), cfg.camera.renderer,
                         built.lighting, static_bodies=list(built.body_names))
         monitor = CollisionMonitor(client, robot.body_id, [built.ground_id], built.body_names)
+        if cfg.camera.parallel_eyes and cfg.camera.renderer == "tiny":
+            rig.right_eye = RightEyeProcess(spec, cfg, pose, client, robot.body_id)
     except BaseException:
         disconnect(client)
         raise

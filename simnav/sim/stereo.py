@@ -25,6 +25,7 @@ from simnav.config import CameraMountConfig
 from simnav.errors import SimnavError
 from simnav.sim.client import renderer_flag
 from simnav.sim.culling import ViewCuller
+from simnav.sim.eye_process import RightEyeProcess
 from simnav.sim.parity import match_tiny
 from simnav.sim.sensor_model import SensorModel
 from simnav.types import CameraModel, Lighting, StereoFrame
@@ -134,7 +135,9 @@ def mount_transform(camera: CameraModel, mount: CameraMountConfig) -> np.ndarray
 
 
 @dataclass(frozen=True)
-class _RawImage:
+class RawImage:
+    """One eye's renderer output: RGBA (H, W, 4) uint8, depth buffer (H, W) float32, segmentation (H, W) int32."""
+
     rgba: np.ndarray
     depth_buffer: np.ndarray
     segmentation: np.ndarray
@@ -188,6 +191,15 @@ class StereoRig:
         self.projection = projection_matrix(camera, renderer)
         self.match_tiny_renderer = bool(match_tiny_renderer) and renderer == "egl"
         self.culler = ViewCuller(client, static_bodies, camera) if static_bodies and renderer == "tiny" else None
+        #: Renders the right eye in a second process (`simnav.sim.eye_process`); set by `open_scene` with
+        #: `camera.parallel_eyes`, None to render both eyes here.
+        self.right_eye: RightEyeProcess | None = None
+
+    def close(self) -> None:
+        """Stop the right-eye process, if any."""
+        if self.right_eye is not None:
+            self.right_eye.close()
+            self.right_eye = None
 
     def set_lighting(self, lighting: Lighting) -> None:
         """Use `lighting` for the following renders (the lighting randomisation hook)."""
@@ -212,7 +224,8 @@ class StereoRig:
             return contextlib.nullcontext()
         return self.culler.hidden([world_T_cam, world_T_cam @ self.left_T_right])
 
-    def _get_image(self, world_T_cam: np.ndarray, segmentation: bool) -> _RawImage:
+    def raw_image(self, world_T_cam: np.ndarray, segmentation: bool) -> RawImage:
+        """One getCameraImage call from the optical frame `world_T_cam` (4, 4); no culling, no post-processing."""
         flags = 0 if segmentation else p.ER_NO_SEGMENTATION_MASK
         _, _, rgba, depth, seg = p.getCameraImage(
             self.camera.width_px, self.camera.height_px, viewMatrix=view_matrix(world_T_cam),
@@ -220,16 +233,24 @@ class StereoRig:
             physicsClientId=self._client, **self._light_kwargs())
         h, w = self.camera.height_px, self.camera.width_px
         # pybullet returns numpy arrays when built with numpy (the PyPI wheels are); reshape covers both layouts.
-        return _RawImage(np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4),
+        return RawImage(np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4),
                          np.asarray(depth, dtype=np.float32).reshape(h, w),
                          np.asarray(seg, dtype=np.int32).reshape(h, w))
 
     def render_world(self, world_T_cam: np.ndarray, time_s: float = 0.0) -> StereoFrame:
         """Render the pair with the left optical frame at `world_T_cam` (4, 4), e.g. for a free-flying camera."""
         world_T_cam = np.asarray(world_T_cam, dtype=np.float64)
-        with self._culled(world_T_cam):
-            left = self._get_image(world_T_cam, segmentation=True)
-            right = self._get_image(world_T_cam @ self.left_T_right, segmentation=False)
+        if self.right_eye is not None:
+            # The copy draws the right eye while this process draws the left.
+            self.right_eye.request(world_T_cam @ self.left_T_right, self.lighting)
+            with self._culled(world_T_cam):
+                left = self.raw_image(world_T_cam, segmentation=True)
+            rgba, depth_buffer = self.right_eye.receive()
+            right = RawImage(rgba, depth_buffer, np.empty((0, 0), np.int32))
+        else:
+            with self._culled(world_T_cam):
+                left = self.raw_image(world_T_cam, segmentation=True)
+                right = self.raw_image(world_T_cam @ self.left_T_right, segmentation=False)
         # cv2 drops the alpha channel about 5x faster than a numpy slice-and-copy.
         left_rgb = cv2.cvtColor(left.rgba, cv2.COLOR_RGBA2RGB)
         right_rgb = cv2.cvtColor(right.rgba, cv2.COLOR_RGBA2RGB)
