@@ -231,14 +231,44 @@ class SolidIndex:
         chunk = int(max(64, min(chunk, 1_000_000 // max(1, polys.shape[0] * polys.shape[1]))))
         for s in range(0, len(pts), chunk):
             q = pts[s:s + chunk]
+            near_circles, near_polys = self._candidates(q, circles, polys)
             best = np.full(len(q), np.inf)
-            if len(circles):
-                d = np.linalg.norm(q[:, None, :] - circles[None, :, :2], axis=2) - circles[None, :, 2]
+            if len(near_circles):
+                d = np.linalg.norm(q[:, None, :] - near_circles[None, :, :2], axis=2) - near_circles[None, :, 2]
                 best = np.minimum(best, np.maximum(d, 0.0).min(1))
-            if len(polys):
-                best = np.minimum(best, _polygon_distance(q, polys).min(1))
+            if len(near_polys):
+                best = np.minimum(best, _polygon_distance(q, near_polys).min(1))
             out[s:s + chunk] = best
         return out
+
+    @staticmethod
+    def _candidates(q: np.ndarray, circles: np.ndarray, polys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The footprints that can be nearest to some point of `q` (N, 2): the exact answer from far fewer.
+
+        All points lie within h of their bounding box's centre c. A footprint at distance D from c is at least
+        D - h and at most D + h from every point, so no point's nearest footprint is farther from c than
+        min(D) + 2h: the others are dropped. D is bounded from below for a polygon by its bounding circle, and
+        from above by its first vertex. A clearance check (one footprint outline among 240 BARN cylinders) keeps
+        a handful.
+        """
+        lo, hi = q.min(0), q.max(0)
+        centre, h = (lo + hi) / 2, float(np.linalg.norm(hi - lo)) / 2
+        upper, lower = [], []
+        if len(circles):
+            d_circle = np.maximum(np.linalg.norm(circles[:, :2] - centre, axis=1) - circles[:, 2], 0.0)
+            upper.append(d_circle)
+            lower.append(d_circle)
+        if len(polys):
+            centroid = polys.mean(1)
+            radius = np.linalg.norm(polys - centroid[:, None], axis=2).max(1)
+            lower.append(np.maximum(np.linalg.norm(centroid - centre, axis=1) - radius, 0.0))
+            upper.append(np.linalg.norm(polys[:, 0] - centre, axis=1))
+        if not upper:
+            return circles, polys
+        reach = min(float(u.min()) for u in upper) + 2 * h
+        keep_circles = circles[lower[0] <= reach] if len(circles) else circles
+        keep_polys = polys[lower[-1] <= reach] if len(polys) else polys
+        return keep_circles, keep_polys
 
 
 def _polygon_distance(q: np.ndarray, polys: np.ndarray) -> np.ndarray:

@@ -156,6 +156,24 @@ def test_box_distance_matches_brute_force() -> None:
     assert ((index.distance_xy(q) == 0.0) == inside3d).mean() > 0.99
 
 
+def test_clearance_of_a_footprint_is_exact_among_many_obstacles() -> None:
+    """distance_xy skips the footprints that cannot be nearest; it must give what each one alone would."""
+    from simnav.sim.solids import SolidIndex
+
+    rng = np.random.default_rng(4)
+    obstacles = [ObstacleSpec(f"c{i}", "cylinder", (*rng.uniform(-6, 6, 2), 0.5),
+                              radius_m=float(rng.uniform(0.05, 0.4)), height_m=1.0) for i in range(60)]
+    obstacles += [ObstacleSpec(f"b{i}", "box", (*rng.uniform(-6, 6, 2), 0.4), yaw_rad=float(rng.uniform(-3, 3)),
+                               size_m=tuple(rng.uniform(0.2, 1.5, 3))) for i in range(10)]
+    index = SolidIndex(tuple(obstacles), {})
+    singles = [SolidIndex((o,), {}) for o in obstacles]
+    for _ in range(20):
+        # A robot-sized cluster of points, as a trial's footprint outline.
+        q = rng.uniform(-7, 7, 2) + rng.uniform(-0.3, 0.3, (40, 2))
+        brute = np.min([single.distance_xy(q) for single in singles], axis=0)
+        assert np.array_equal(index.distance_xy(q), brute)
+
+
 def test_mesh_obstacle_geometry_follows_its_parts(client: int) -> None:
     spec = resolve_world("warehouse")
     world = _build(spec, client)
