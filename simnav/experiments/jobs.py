@@ -103,7 +103,7 @@ def check_finished_trials(spec: SweepSpec, jobs: Sequence[TrialJob]) -> None:
     A finished trial is not run again, so a sweep file edited between two runs (another `set`, a changed
     preset) would otherwise mix results of two configurations in one summary. `perception.threads` is left
     out: it follows the worker count, which may differ between runs and does not change what a trial does
-    beyond its measured latency. Settings the saved config.yaml does not have are left out too: they were
+    beyond its measured latency; so is `camera.parallel_eyes`, which renders the same images faster. Settings the saved config.yaml does not have are left out too: they were
     added to simnav after the trial ran, so it ran without them.
 
     Raises:
@@ -129,6 +129,7 @@ def check_finished_trials(spec: SweepSpec, jobs: Sequence[TrialJob]) -> None:
             now["camera"]["renderer"] = resolve_renderer("auto")
         for cfg in (there, now):
             cfg.get("perception", {}).pop("threads", None)
+            cfg.get("camera", {}).pop("parallel_eyes", None)
         diff = first_difference(there, now)
         if diff:
             stale.append(f"{folder}: {diff}")

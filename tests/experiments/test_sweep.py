@@ -151,8 +151,12 @@ def test_resuming_into_trials_made_with_another_configuration_is_refused(tmp_pat
     save_config(dataclasses.replace(job, threads=2).config(), folder / "config.yaml")
     (folder / "metrics.json").write_text(json.dumps({"outcome": "timeout"}))
     jobs_module.check_finished_trials(spec, sweep_jobs(spec, tmp_path))
-    # A setting simnav gained after the trial ran (absent from its config.yaml) is not a difference either.
+    # Nor is rendering the right eye in a second process: the same images, only faster.
     saved = yaml.safe_load((folder / "config.yaml").read_text())
+    saved["camera"]["parallel_eyes"] = True
+    (folder / "config.yaml").write_text(yaml.safe_dump(saved))
+    jobs_module.check_finished_trials(spec, sweep_jobs(spec, tmp_path))
+    # A setting simnav gained after the trial ran (absent from its config.yaml) is not a difference either.
     del saved["early_exit"]["max_skip_ticks"]
     (folder / "config.yaml").write_text(yaml.safe_dump(saved))
     jobs_module.check_finished_trials(spec, sweep_jobs(spec, tmp_path))
