@@ -103,8 +103,9 @@ def check_finished_trials(spec: SweepSpec, jobs: Sequence[TrialJob]) -> None:
     A finished trial is not run again, so a sweep file edited between two runs (another `set`, a changed
     preset) would otherwise mix results of two configurations in one summary. `perception.threads` is left
     out: it follows the worker count, which may differ between runs and does not change what a trial does
-    beyond its measured latency; so is `camera.parallel_eyes`, which renders the same images faster. Settings the saved config.yaml does not have are left out too: they were
-    added to simnav after the trial ran, so it ran without them.
+    beyond its measured latency; so is `camera.parallel_eyes`, which renders the same images faster. Settings
+    the saved config.yaml does not have are left out too: they were added to simnav after the trial ran, so it
+    ran without them.
 
     Raises:
         ConfigError: naming the first such trial, the first differing key and what to do.

@@ -199,6 +199,32 @@ def test_a_network_grown_with_half_context_starts_as_the_same_function_and_count
     assert grown.features.half_context[0].weight.grad.abs().sum() > 0
 
 
+def test_a_network_grown_with_the_half_resolution_32_lift_starts_as_the_same_function_and_trains_it(tmp_path):
+    from simnav.training.state import load_initial_weights
+
+    torch.manual_seed(0)
+    plain_cfg = tiny_lifted()
+    plain = build_model(plain_cfg, seed=3).eval()
+    path = save_checkpoint(tmp_path / "plain.pt", plain, plain_cfg, tiny_camera(plain_cfg))
+    grown_cfg = tiny_lifted(level3_half_lift=True)
+    grown = build_model(grown_cfg, seed=5)
+    grown.load_state_dict(load_initial_weights(path, grown_cfg))
+    grown.eval()
+    left, right = images(1)
+    # Open every voxel, so the 32^3 level has sites to lift (a fresh network calls few voxels occupied).
+    masks = [torch.ones(1, g, g, g, dtype=torch.bool) for g in (8, 16, 32)]
+    with torch.no_grad():
+        a, b = plain(left, right, masks=masks), grown(left, right, masks=masks)
+    for pa, pb in zip(a.probabilities, b.probabilities, strict=True):
+        assert torch.equal(pa, pb)
+    # The sites' sampling on the half maps and the branch's two linear layers are counted in the 32^3 stage.
+    assert b.macs["decoder_l3"] > a.macs["decoder_l3"]
+    assert b.macs["features"] == a.macs["features"]
+    grown.train()
+    grown(left, right, masks=masks).probabilities[2].sum().backward()
+    assert grown.fine_lift3.out.weight.grad.abs().sum() > 0
+
+
 def test_weights_of_one_sampling_span_start_a_run_with_another_but_do_not_resume_it(tmp_path):
     from simnav.training.state import check_same_model, load_initial_weights
 

@@ -16,6 +16,8 @@ sparse decoder that computes only below occupied voxels, and early exit through 
                             occupied level-1 voxels
     level 3 (32^3, sparse): the children of occupied level-2 voxels: [E3, x2 of the parent] -> 2 submanifold
                             Conv3d k3 (16) -> head -> p3
+                            (with `level3_half_lift`, E3 += Linear(embedded matching of the sites on the
+                            half-resolution maps), the Linear starting at zero)
     level 4 (64^3, sparse): the children of occupied level-3 voxels, lifted from the half-resolution maps
                             (twice the disparity resolution): matching_features -> Linear + BN + ReLU,
                             [that, x3 of the parent] -> 2 submanifold Conv3d k3 (16) -> head -> p4
@@ -180,6 +182,30 @@ class Embedding(nn.Module):
         return sparse_bn_relu(self.linear(x), self.bn)
 
 
+class HalfResolutionLift(nn.Module):
+    """The 32^3 sites' matching on the half-resolution maps, added to their quarter-resolution embedding.
+
+    (N, C_in) matching features -> Linear + BN + ReLU -> Linear (HIDDEN -> HIDDEN, starting at zero) -> (N, HIDDEN).
+    The zero Linear comes after the ReLU, so the branch adds nothing at the start and still gets gradients (a zero
+    layer before a ReLU would pass none): weights without it start a network with it as the same function.
+    """
+
+    def __init__(self, in_ch: int) -> None:
+        super().__init__()
+        self.embed = Embedding(in_ch)
+        self.out = nn.Linear(HIDDEN, HIDDEN)
+        self.zero_output()
+
+    def zero_output(self) -> None:
+        """Set the output layer to zero (after any re-initialisation of the whole model)."""
+        nn.init.zeros_(self.out.weight)
+        nn.init.zeros_(self.out.bias)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(N, C_in) -> (N, HIDDEN)."""
+        return self.out(self.embed(x))
+
+
 class SparseLevel(nn.Module):
     """A pointwise reduction, two submanifold 3x3x3 convs (BN + ReLU each) on active sites, a linear head.
 
@@ -240,6 +266,7 @@ class LiftedStereoNet(nn.Module):
         lifted_in = config.lift_groups * config.lift_samples + LEFT_CHANNELS + GEOMETRY_CHANNELS
         self.embed3 = Embedding(lifted_in)
         self.embed4 = Embedding(lifted_in)
+        self.fine_lift3 = HalfResolutionLift(lifted_in) if config.level3_half_lift else None
         self.level1 = nn.Sequential(conv3_bn_relu(HIDDEN, HIDDEN), conv3_bn_relu(HIDDEN, HIDDEN))
         self.head1 = nn.Conv3d(HIDDEN, 1, 1)
         self.level2 = nn.Sequential(conv3_bn_relu(2 * HIDDEN, HIDDEN), conv3_bn_relu(HIDDEN, HIDDEN))
@@ -250,6 +277,8 @@ class LiftedStereoNet(nn.Module):
         self.planes = tuple(range(MATCH_PLANES))
         init_weights(self)
         self.features.zero_half_context()
+        if self.fine_lift3 is not None:
+            self.fine_lift3.zero_output()
         for head in (self.head1, self.head2, self.level3.head, self.level4.head):
             nn.init.constant_(head.bias, PRIOR_LOGIT)
         self._register_projections()
@@ -291,7 +320,10 @@ class LiftedStereoNet(nn.Module):
         grid = cfg.grid()
         rig = cfg.rig()
         extent = grid.n_voxels * grid.voxel_size_m
-        for level, stride in ((3, 4), (4, 2)):
+        # (level, feature stride, buffer suffix): the dense 32^3 lifting on the quarter maps, the 64^3 sites on the
+        # half maps, and with level3_half_lift the 32^3 sites on the half maps too.
+        projections = [(3, 4, "3"), (4, 2, "4")] + ([(3, 2, "3h")] if cfg.level3_half_lift else [])
+        for level, stride, suffix in projections:
             centres = torch.from_numpy(grid.centres(level)).reshape(-1, 3).float()
             rays = voxel_rays(centres, grid.level_voxel_size_m(level), rig, cfg.lift_samples,
                               cfg.lift_min_span_px * stride)
@@ -300,16 +332,16 @@ class LiftedStereoNet(nn.Module):
             right = normalized_coords(rays.u_px[:, None] - rays.disparity_px, rays.v_px[:, None].expand_as(
                 rays.disparity_px), stride, hw)
             geometry = geometry_channels(centres, rays.in_view, grid.y_min_m, grid.z_min_m, extent)
-            if level == 3:
+            if suffix == "3":
                 # The dense level keeps only the voxels in view: outside it there is nothing to match.
                 index = rays.in_view.nonzero()[:, 0]
                 left, right, geometry = left[index], right[index], geometry[:, index]
                 self.register_buffer("index3", index, persistent=False)
                 g = grid.level_size(level)
                 self.register_buffer("in_view3", rays.in_view.reshape(g, g, g), persistent=False)
-            self.register_buffer(f"left_coords{level}", left, persistent=False)
-            self.register_buffer(f"right_coords{level}", right, persistent=False)
-            self.register_buffer(f"geometry{level}", geometry, persistent=False)
+            self.register_buffer(f"left_coords{suffix}", left, persistent=False)
+            self.register_buffer(f"right_coords{suffix}", right, persistent=False)
+            self.register_buffer(f"geometry{suffix}", geometry, persistent=False)
 
     def _weights_channels_last(self) -> None:
         for m in self.features.modules():
@@ -391,22 +423,29 @@ class LiftedStereoNet(nn.Module):
         volume = volume.index_copy(2, self.index3, emb.transpose(1, 2))
         return volume.reshape(b, HIDDEN, g, g, g)
 
-    def _lift_level4(self, left: torch.Tensor, right: torch.Tensor, sites: torch.Tensor, sink: MacSink
-                     ) -> torch.Tensor:
-        """Embedded matching of the 64^3 `sites` (M, 4) [b, ix, iy, iz] from the half maps -> (M, HIDDEN)."""
-        g = self.config.grid().level_size(4)
+    def _lift_sites(self, left: torch.Tensor, right: torch.Tensor, sites: torch.Tensor, level: int, suffix: str,
+                    sink: MacSink) -> torch.Tensor:
+        """Matching features of a level's `sites` (M, 4) [b, ix, iy, iz] on the maps `left`, `right` (B, C, h, w).
+
+        `suffix` names the level's coordinate buffers ("4": 64^3 on the half maps, "3h": 32^3 on the half maps).
+
+        Returns:
+            (M, C_in) features, in the order of `sites`.
+        """
+        g = self.config.grid().level_size(level)
         flat = (sites[:, 1] * g + sites[:, 2]) * g + sites[:, 3]
+        left_coords, right_coords = getattr(self, f"left_coords{suffix}"), getattr(self, f"right_coords{suffix}")
+        geometry = getattr(self, f"geometry{suffix}")
         parts = []
         # Sites come sorted by batch element (children of nonzero() parents), so each element is one slice.
         counts = torch.bincount(sites[:, 0], minlength=left.shape[0]).tolist()
         for bi, idx in enumerate(torch.split(flat, counts)):
             if idx.numel() == 0:
                 continue
-            parts.append(matching_features(left[bi:bi + 1], right[bi:bi + 1], self.left_coords4[idx][None],
-                                           self.right_coords4[idx][None], self.geometry4[:, idx][None],
+            parts.append(matching_features(left[bi:bi + 1], right[bi:bi + 1], left_coords[idx][None],
+                                           right_coords[idx][None], geometry[:, idx][None],
                                            self.config.lift_groups, LEFT_CHANNELS, sink)[0].t())
-        feats = torch.cat(parts) if parts else left.new_zeros(0, self.embed4.linear.in_features)
-        return self.embed4(feats)
+        return torch.cat(parts) if parts else left.new_zeros(0, self.embed4.linear.in_features)
 
     def _decode(self, volume: torch.Tensor, half_left: torch.Tensor, half_right: torch.Tensor, max_level: int,
                 masks: Sequence[torch.Tensor] | None, sink: MacSink, stage_ms: dict[str, float]
@@ -441,8 +480,10 @@ class LiftedStereoNet(nn.Module):
                 g = self.config.grid().level_size(level)
                 if level == 3:
                     own = volume.permute(0, 2, 3, 4, 1)[sites[:, 0], sites[:, 1], sites[:, 2], sites[:, 3]]
+                    if self.fine_lift3 is not None:
+                        own = own + self.fine_lift3(self._lift_sites(half_left, half_right, sites, 3, "3h", sink))
                 else:
-                    own = self._lift_level4(half_left, half_right, sites, sink)
+                    own = self.embed4(self._lift_sites(half_left, half_right, sites, 4, "4", sink))
                 feats = torch.cat((own, up.repeat_interleave(8, dim=0)), dim=1)
                 block = self.level3 if level == 3 else self.level4
                 h, logits = block(SparseVoxels(sites, feats, b, g), sink)

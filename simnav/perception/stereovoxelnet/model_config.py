@@ -82,6 +82,9 @@ class StereoVoxelNetConfig:
     half_context: bool = spec(False, doc="lifted: add the quarter-resolution features (1x1 conv, upsampled 2x) to "
                                          "the half-resolution maps the 64^3 level matches on, so its matching "
                                          "sees more than the two-layer stem's 7 px")
+    level3_half_lift: bool = spec(False, doc="lifted: the 32^3 level's active sites also match on the "
+                                             "half-resolution maps (twice the disparity resolution of the quarter "
+                                             "maps of its dense lifting), through a branch that starts at zero")
 
     def __post_init__(self) -> None:
         for name in ("input_height_px", "input_width_px"):
