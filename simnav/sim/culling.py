@@ -82,15 +82,15 @@ class ViewCuller:
     @contextlib.contextmanager
     def hidden(self, world_T_eyes: Sequence[np.ndarray]) -> Iterator[int]:
         """Hide the bodies no eye can see for the duration of the block; yields how many were hidden."""
-        hide = self.body_ids[self.outside(world_T_eyes)] if len(self.body_ids) else self.body_ids
-        for body in hide:
-            p.changeVisualShape(int(body), -1, rgbaColor=[1.0, 1.0, 1.0, 0.0], physicsClientId=self._client)
+        hide = np.flatnonzero(self.outside(world_T_eyes))
+        for i in hide:
+            p.changeVisualShape(int(self.body_ids[i]), -1, rgbaColor=[1.0, 1.0, 1.0, 0.0],
+                                physicsClientId=self._client)
         try:
             yield len(hide)
         finally:
-            index = {int(b): i for i, b in enumerate(self.body_ids)} if len(hide) else {}
-            for body in hide:
-                p.changeVisualShape(int(body), -1, rgbaColor=list(self._colours[index[int(body)]]),
+            for i in hide:
+                p.changeVisualShape(int(self.body_ids[i]), -1, rgbaColor=list(self._colours[i]),
                                     physicsClientId=self._client)
 
 

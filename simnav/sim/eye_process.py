@@ -20,7 +20,6 @@ from __future__ import annotations
 import logging
 import subprocess
 import sys
-import traceback
 from collections.abc import Sequence
 from multiprocessing import Pipe
 from multiprocessing.connection import Connection
@@ -84,13 +83,10 @@ def _serve(conn: Connection) -> None:
             try:
                 _apply_state(scene.client, moving, state)
                 rig.set_lighting(lighting)
-                if rig.culler is not None and not lighting.shadows:
-                    with rig.culler.hidden([world_T_right]):
-                        raw = rig.raw_image(world_T_right, segmentation=False)
-                else:
+                with rig.culled([world_T_right]):
                     raw = rig.raw_image(world_T_right, segmentation=False)
-            except BaseException:  # noqa: BLE001 - the parent raises it
-                conn.send(("error", traceback.format_exc(limit=3)))
+            except Exception as exc:  # noqa: BLE001 - the parent raises it as one line
+                conn.send(("error", f"{type(exc).__name__}: {exc}"))
                 continue
             conn.send(("image", h, w))
             # Flat byte views: send_bytes slices a buffer along its first axis.

@@ -215,14 +215,18 @@ class StereoRig:
         return {"lightDirection": li.direction, "lightColor": li.color, "lightAmbientCoeff": li.ambient,
                 "lightDiffuseCoeff": li.diffuse, "lightSpecularCoeff": li.specular, "shadow": int(li.shadows)}
 
-    def _culled(self, world_T_cam: np.ndarray) -> contextlib.AbstractContextManager:
-        """A block in which the static bodies neither eye can see are hidden (nothing when culling is off).
+    def culled(self, world_T_eyes: Sequence[np.ndarray]) -> contextlib.AbstractContextManager:
+        """A block in which the static bodies none of the eyes at `world_T_eyes` (4, 4 each) can see are hidden.
 
-        Shadows turn culling off: a body outside the view can cast a shadow into it.
+        Nothing is hidden when culling is off, or when the lighting casts shadows: a body outside the view can cast
+        a shadow into it.
         """
         if self.culler is None or self.lighting.shadows:
             return contextlib.nullcontext()
-        return self.culler.hidden([world_T_cam, world_T_cam @ self.left_T_right])
+        return self.culler.hidden(world_T_eyes)
+
+    def _both_eyes(self, world_T_cam: np.ndarray) -> list[np.ndarray]:
+        return [world_T_cam, world_T_cam @ self.left_T_right]
 
     def raw_image(self, world_T_cam: np.ndarray, segmentation: bool) -> RawImage:
         """One getCameraImage call from the optical frame `world_T_cam` (4, 4); no culling, no post-processing."""
@@ -234,8 +238,8 @@ class StereoRig:
         h, w = self.camera.height_px, self.camera.width_px
         # pybullet returns numpy arrays when built with numpy (the PyPI wheels are); reshape covers both layouts.
         return RawImage(np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4),
-                         np.asarray(depth, dtype=np.float32).reshape(h, w),
-                         np.asarray(seg, dtype=np.int32).reshape(h, w))
+                        np.asarray(depth, dtype=np.float32).reshape(h, w),
+                        np.asarray(seg, dtype=np.int32).reshape(h, w))
 
     def render_world(self, world_T_cam: np.ndarray, time_s: float = 0.0) -> StereoFrame:
         """Render the pair with the left optical frame at `world_T_cam` (4, 4), e.g. for a free-flying camera."""
@@ -243,12 +247,12 @@ class StereoRig:
         if self.right_eye is not None:
             # The copy draws the right eye while this process draws the left.
             self.right_eye.request(world_T_cam @ self.left_T_right, self.lighting)
-            with self._culled(world_T_cam):
+            with self.culled([world_T_cam]):
                 left = self.raw_image(world_T_cam, segmentation=True)
             rgba, depth_buffer = self.right_eye.receive()
             right = RawImage(rgba, depth_buffer, np.empty((0, 0), np.int32))
         else:
-            with self._culled(world_T_cam):
+            with self.culled(self._both_eyes(world_T_cam)):
                 left = self.raw_image(world_T_cam, segmentation=True)
                 right = self.raw_image(world_T_cam @ self.left_T_right, segmentation=False)
         # cv2 drops the alpha channel about 5x faster than a numpy slice-and-copy.
@@ -298,7 +302,7 @@ class StereoRig:
         light = self._light_kwargs()
         w, h = self.camera.width_px, self.camera.height_px
         t0 = time.perf_counter()
-        with self._culled(world_T_cam):
+        with self.culled(self._both_eyes(world_T_cam)):
             p.getCameraImage(w, h, viewMatrix=view_l, projectionMatrix=self.projection,
                              renderer=self._renderer_flag, physicsClientId=self._client, **light)
             p.getCameraImage(w, h, viewMatrix=view_r, projectionMatrix=self.projection,

@@ -172,17 +172,22 @@ def test_a_decision_threshold_folded_into_the_heads_gives_the_same_octree_at_one
         folded.move_decision_threshold(1.0)
 
 
-def test_a_network_grown_with_half_context_starts_as_the_same_function_and_counts_its_macs(tmp_path):
+def grown_from_plain(tmp_path, **branch: bool):
+    """(a plain tiny lifted network, one with `branch` grown from its saved weights by `--init`), both in eval mode."""
     from simnav.training.state import load_initial_weights
 
     torch.manual_seed(0)
     plain_cfg = tiny_lifted()
     plain = build_model(plain_cfg, seed=3).eval()
     path = save_checkpoint(tmp_path / "plain.pt", plain, plain_cfg, tiny_camera(plain_cfg))
-    grown_cfg = tiny_lifted(half_context=True)
+    grown_cfg = tiny_lifted(**branch)
     grown = build_model(grown_cfg, seed=5)
     grown.load_state_dict(load_initial_weights(path, grown_cfg))
-    grown.eval()
+    return plain, grown.eval()
+
+
+def test_a_network_grown_with_half_context_starts_as_the_same_function_and_counts_its_macs(tmp_path):
+    plain, grown = grown_from_plain(tmp_path, half_context=True)
     left, right = images(1)
     a, b = plain.infer(left, right), grown.infer(left, right)
     for pa, pb in zip(a.probabilities, b.probabilities, strict=True):
@@ -200,16 +205,7 @@ def test_a_network_grown_with_half_context_starts_as_the_same_function_and_count
 
 
 def test_a_network_grown_with_the_half_resolution_32_lift_starts_as_the_same_function_and_trains_it(tmp_path):
-    from simnav.training.state import load_initial_weights
-
-    torch.manual_seed(0)
-    plain_cfg = tiny_lifted()
-    plain = build_model(plain_cfg, seed=3).eval()
-    path = save_checkpoint(tmp_path / "plain.pt", plain, plain_cfg, tiny_camera(plain_cfg))
-    grown_cfg = tiny_lifted(level3_half_lift=True)
-    grown = build_model(grown_cfg, seed=5)
-    grown.load_state_dict(load_initial_weights(path, grown_cfg))
-    grown.eval()
+    plain, grown = grown_from_plain(tmp_path, level3_half_lift=True)
     left, right = images(1)
     # Open every voxel, so the 32^3 level has sites to lift (a fresh network calls few voxels occupied).
     masks = [torch.ones(1, g, g, g, dtype=torch.bool) for g in (8, 16, 32)]

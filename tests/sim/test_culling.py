@@ -67,7 +67,7 @@ def test_culling_hides_only_unseen_bodies_and_restores_them(client: int) -> None
 def test_shadows_turn_culling_off(client: int) -> None:
     behind = solid_box(client, (-3.0, 0.0, 0.5), (0.2, 0.2, 0.8, 1.0))
     rig = StereoRig(client, CAMERA, FREE, static_bodies=[behind], lighting=Lighting(shadows=True))
-    with rig._culled(WORLD_T_CAM) as hidden:
+    with rig.culled([WORLD_T_CAM]) as hidden:
         assert hidden is None
         assert p.getVisualShapeData(behind, physicsClientId=client)[0][7][3] == 1.0
 
