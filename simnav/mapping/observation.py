@@ -137,12 +137,13 @@ class Observation:
         """
         points_xy = np.asarray(points_xy, dtype=np.float64)
         heights = np.linspace(self.band_m[0], self.band_m[1], _BAND_SAMPLES)
-        m = len(points_xy)
-        pts = np.empty((m, _BAND_SAMPLES, 3))
-        pts[:, :, :2] = points_xy[:, None, :]
-        pts[:, :, 2] = heights[None, :]
-        cam = (pts - self.cam_origin_world) @ self.cam_axes_world  # R^T (p - t), row-vector form
-        x, y, z = cam[..., 0], cam[..., 1], cam[..., 2]
+        # R^T (p - t) per camera axis, split into the cell's xy part (M, 1) and the height's part (1, S): the
+        # (M, S) samples come from two broadcasts instead of an (M, S, 3) array and a matrix product.
+        d = points_xy - self.cam_origin_world[:2]
+        dh = heights - self.cam_origin_world[2]
+        axes = self.cam_axes_world
+        x, y, z = ((d[:, 0] * axes[0, k] + d[:, 1] * axes[1, k])[:, None] + (dh * axes[2, k])[None, :]
+                   for k in range(3))
         lo, hi = self.spec.min_m, self.spec.max_m
         relevant = (y >= lo[1]) & (y < hi[1])
         in_extent = (x >= lo[0]) & (x < hi[0]) & (z >= lo[2]) & (z < hi[2])

@@ -117,6 +117,8 @@ class SolidIndex:
         self._circles = np.asarray(circles, float).reshape(-1, 6)
         self._polygons = polygons
         self._band_cache: dict[tuple[float, float], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        # Per band: each padded polygon's centroid (P, 2) and bounding radius (P,), for `_candidates`.
+        self._bounds_cache: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
         self._build_grid()
 
     def bounds_xy(self) -> tuple[np.ndarray, np.ndarray]:
@@ -226,12 +228,13 @@ class SolidIndex:
         """(N, 2) world points (m) -> (N,) planar distance (m) to the nearest footprint in the band; 0 inside."""
         pts = np.asarray(points_xy, dtype=float).reshape(-1, 2)
         circles, polys, _ = self._band(z_min, z_max)
+        bounds = self._polygon_bounds(z_min, z_max)
         out = np.full(len(pts), np.inf)
         # Bound the (points, polygons, vertices, 2) temporaries to about 16 MB.
         chunk = int(max(64, min(chunk, 1_000_000 // max(1, polys.shape[0] * polys.shape[1]))))
         for s in range(0, len(pts), chunk):
             q = pts[s:s + chunk]
-            near_circles, near_polys = self._candidates(q, circles, polys)
+            near_circles, near_polys = self._candidates(q, circles, polys, bounds)
             best = np.full(len(q), np.inf)
             if len(near_circles):
                 d = np.linalg.norm(q[:, None, :] - near_circles[None, :, :2], axis=2) - near_circles[None, :, 2]
@@ -241,8 +244,19 @@ class SolidIndex:
             out[s:s + chunk] = best
         return out
 
+    def _polygon_bounds(self, z_min: float, z_max: float) -> tuple[np.ndarray, np.ndarray]:
+        """The band's polygons' centroids (P, 2) and bounding radii (P,) about them (m), computed once."""
+        key = (float(z_min), float(z_max))
+        if key not in self._bounds_cache:
+            polys = self._band(z_min, z_max)[1]
+            centroid = polys.mean(1)
+            radius = np.linalg.norm(polys - centroid[:, None], axis=2).max(1) if len(polys) else np.zeros(0)
+            self._bounds_cache[key] = (centroid, radius)
+        return self._bounds_cache[key]
+
     @staticmethod
-    def _candidates(q: np.ndarray, circles: np.ndarray, polys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _candidates(q: np.ndarray, circles: np.ndarray, polys: np.ndarray,
+                    bounds: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """The footprints that can be nearest to some point of `q` (N, 2): the exact answer from far fewer.
 
         All points lie within h of their bounding box's centre c. A footprint at distance D from c is at least
@@ -259,8 +273,7 @@ class SolidIndex:
             upper.append(d_circle)
             lower.append(d_circle)
         if len(polys):
-            centroid = polys.mean(1)
-            radius = np.linalg.norm(polys - centroid[:, None], axis=2).max(1)
+            centroid, radius = bounds
             lower.append(np.maximum(np.linalg.norm(centroid - centre, axis=1) - radius, 0.0))
             upper.append(np.linalg.norm(polys[:, 0] - centre, axis=1))
         if not upper:

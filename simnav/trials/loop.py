@@ -57,6 +57,7 @@ class TrialLoop:
         self.scene, self.cfg, self.writer, self.video = scene, cfg, writer, video
         spec = scene.world.spec
         self.goal = np.asarray(spec.goal_xy, dtype=float)
+        self._goal_x, self._goal_y = (float(v) for v in spec.goal_xy)
         self.tolerance = cfg.trial.goal_tolerance_m or spec.goal_tolerance_m
         self.timeout = cfg.trial.timeout_s or spec.timeout_s
         self.dt = 1.0 / cfg.physics.rate_hz
@@ -73,7 +74,7 @@ class TrialLoop:
         self.physics_s_since_tick = 0.0
         self.path_length = 0.0
         self.start = scene.robot.odometry(0.0).pose
-        self.last_xy = np.array([self.start.x_m, self.start.y_m])
+        self.last_xy = (self.start.x_m, self.start.y_m)
         self.motion_start: float | None = None
         self.goal_time: float | None = None
         self.best_goal_distance = math.inf
@@ -165,13 +166,14 @@ class TrialLoop:
         if scene.collisions.in_contact:
             self.time_in_contact += self.dt
         # Progress is measured at the base's centre of mass (about 1 cm from the robot frame origin), as it always was.
-        xy = scene.robot.centre_of_mass_xy()
-        self.path_length += float(np.linalg.norm(xy - self.last_xy))
-        self.last_xy = xy
-        if self.motion_start is None and np.linalg.norm(xy - [self.start.x_m, self.start.y_m]) >= \
-                self.cfg.trial.motion_start_m:
+        # Scalar maths: this runs 24 times a tick, where numpy's per-call overhead on 2-vectors added up to ms.
+        x, y = scene.robot.centre_of_mass_xy()
+        self.path_length += math.hypot(x - self.last_xy[0], y - self.last_xy[1])
+        self.last_xy = (x, y)
+        if self.motion_start is None and \
+                math.hypot(x - self.start.x_m, y - self.start.y_m) >= self.cfg.trial.motion_start_m:
             self.motion_start = now
-        goal_distance = float(np.linalg.norm(self.goal - xy))
+        goal_distance = math.hypot(self._goal_x - x, self._goal_y - y)
         if goal_distance <= self.tolerance:
             self.goal_time = now
             return "goal"
