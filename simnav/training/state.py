@@ -242,7 +242,8 @@ def load_initial_weights(path: Path | str, model_config: StereoVoxelNetConfig) -
     """The weights a new run starts from (`simnav train --init`): a weights-only checkpoint or a training one.
 
     Only the weights are taken; the new run has its own optimizer, schedule and step count. Weights of a model
-    without a branch of `GROWTH_FIELDS` that the preset turns on start it with that branch at zero.
+    without a branch of `GROWTH_FIELDS` that the preset turns on start it with that branch at zero. An export
+    with a decision threshold folded in (`export_weights`) starts the run from its raw logits, as it was trained.
 
     Raises:
         CheckpointError: unreadable, neither kind of checkpoint, or made for another model config (one line).
@@ -256,4 +257,11 @@ def load_initial_weights(path: Path | str, model_config: StereoVoxelNetConfig) -
         return grow_weights(dict(payload["state_dict"]), stored, model_config)
     loaded = load_checkpoint(path, expected_config=model_config)
     check_same_model(loaded.config, model_config, path, "start from it with", grow=True)
+    shift = loaded.extra.get("decision_threshold", {}).get("logit_shift")
+    if shift is not None:
+        # An export folds its decision threshold into the heads' biases; training goes on from the function the
+        # run trained (raw logits), so the shift comes out again.
+        with torch.no_grad():
+            for head in loaded.model.occupancy_heads():
+                head.bias.sub_(float(shift))
     return grow_weights(loaded.model.state_dict(), loaded.config, model_config)

@@ -172,6 +172,25 @@ def test_a_decision_threshold_folded_into_the_heads_gives_the_same_octree_at_one
         folded.move_decision_threshold(1.0)
 
 
+def test_an_export_with_a_folded_threshold_starts_a_run_from_its_raw_logits(tmp_path):
+    from simnav.training.state import load_initial_weights
+
+    cfg = tiny_lifted()
+    raw = build_model(cfg, seed=3).eval()
+    folded = build_model(cfg, seed=5).eval()
+    folded.load_state_dict(raw.state_dict())
+    shift = folded.move_decision_threshold(0.07)
+    # What `simnav train --export ... --decision-threshold 0.07` writes: the shifted heads and the shift.
+    path = save_checkpoint(tmp_path / "export.pt", folded, cfg, tiny_camera(cfg),
+                           {"decision_threshold": {"trained_threshold": 0.07, "logit_shift": shift}})
+    initial = load_initial_weights(path, cfg)
+    for name, tensor in raw.state_dict().items():
+        assert torch.allclose(initial[name], tensor, atol=1e-6), name
+    # Without the record the weights are taken as they are (a plain export).
+    plain = save_checkpoint(tmp_path / "plain.pt", folded, cfg, tiny_camera(cfg))
+    assert torch.equal(load_initial_weights(plain, cfg)["head1.bias"], folded.head1.bias)
+
+
 def grown_from_plain(tmp_path, **branch: bool):
     """(a plain tiny lifted network, one with `branch` grown from its saved weights by `--init`), both in eval mode."""
     from simnav.training.state import load_initial_weights
