@@ -7,9 +7,10 @@ from pathlib import Path
 
 import torch
 
-from simnav.config import PerceptionConfig, SimnavConfig
+from simnav.config import PerceptionConfig, SgbmConfig, SimnavConfig
 from simnav.errors import ConfigError
 from simnav.perception.base import check_level
+from simnav.perception.sgbm import make_matcher, pair_disparity
 from simnav.perception.stereovoxelnet import (
     CheckpointError,
     StereoVoxelNetConfig,
@@ -18,7 +19,7 @@ from simnav.perception.stereovoxelnet import (
     load_model_config,
     prepare_images,
 )
-from simnav.perception.stereovoxelnet.network import Network
+from simnav.perception.stereovoxelnet.network import Network, fit_to_input
 from simnav.resources import weights_dir
 from simnav.types import CameraModel, ComputeRecord, StereoFrame
 from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec
@@ -55,9 +56,18 @@ class StereoVoxelNetPerceiver:
 
     name = "stereovoxelnet"
 
-    def __init__(self, model: Network, grid: VoxelGridSpec) -> None:
+    def __init__(self, model: Network, grid: VoxelGridSpec, sgbm: SgbmConfig | None = None) -> None:
+        """Wrap a network for trials.
+
+        Args:
+            model: the network, weights loaded.
+            grid: the run's ROI.
+            sgbm: the SGBM settings of a network with `sgbm_evidence` (None: the defaults).
+        """
         self.model = model.optimize_for_inference()
         self.grid = grid
+        self.sgbm_cfg = sgbm or SgbmConfig()
+        self._matcher = make_matcher(self.sgbm_cfg) if getattr(model.config, "sgbm_evidence", False) else None
 
     @classmethod
     def from_config(cls, cfg: SimnavConfig) -> StereoVoxelNetPerceiver:
@@ -81,7 +91,7 @@ class StereoVoxelNetPerceiver:
         except (CheckpointError, ConfigError) as exc:
             # The network is the default backend, so a run on another rig meets this first: name the way out.
             raise type(exc)(f"{exc}; or run without the network: --perception sgbm (or oracle)") from None
-        return cls(checkpoint.model, grid)
+        return cls(checkpoint.model, grid, cfg.perception.sgbm)
 
     def infer(self, frame: StereoFrame, max_level: int = NUM_LEVELS) -> tuple[OccupancyPyramid, ComputeRecord]:
         """Occupancy of levels 1..max_level from the stereo pair."""
@@ -90,8 +100,20 @@ class StereoVoxelNetPerceiver:
         config = self.model.config
         left, right = prepare_images(frame.left_rgb, config), prepare_images(frame.right_rgb, config)
         prep_ms = (time.perf_counter() - t0) * 1e3
-        out = self.model.infer(left, right, max_level)
+        disparity, sgbm_ms, pixel_disparities = None, {}, 0
+        if self._matcher is not None:
+            # SGBM on the images the network sees (the input size), so its disparities are in input px.
+            t0 = time.perf_counter()
+            size = (config.input_width_px, config.input_height_px)
+            d = pair_disparity(fit_to_input(frame.left_rgb, size), fit_to_input(frame.right_rgb, size),
+                               self._matcher, self.sgbm_cfg)
+            disparity = torch.from_numpy(d)[None]
+            sgbm_ms = {"sgbm": (time.perf_counter() - t0) * 1e3}
+            pixel_disparities = d.size * self.sgbm_cfg.num_disparities
+        out = self.model.infer(left, right, max_level, disparity=disparity) if disparity is not None else \
+            self.model.infer(left, right, max_level)
         probabilities = tuple(p[0].numpy() for p in out.probabilities)
-        stage_ms = {"preprocess": prep_ms, **out.stage_ms}
-        record = ComputeRecord(stage_ms, out.total_macs, tuple(int(a) for a in out.active_voxels), out.level)
+        stage_ms = {"preprocess": prep_ms, **sgbm_ms, **out.stage_ms}
+        record = ComputeRecord(stage_ms, out.total_macs, tuple(int(a) for a in out.active_voxels), out.level,
+                               pixel_disparities=pixel_disparities)
         return OccupancyPyramid(self.grid, probabilities), record

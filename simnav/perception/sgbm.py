@@ -40,6 +40,21 @@ def textured(grey: np.ndarray, block_size: int, threshold: float) -> np.ndarray:
     return np.sqrt(np.maximum(mean_sq - mean * mean, 0.0)) >= threshold
 
 
+def pair_disparity(left_rgb: np.ndarray, right_rgb: np.ndarray, matcher: cv2.StereoSGBM, cfg: SgbmConfig
+                   ) -> np.ndarray:
+    """SGBM on a rectified uint8 (H, W, 3) RGB pair -> (H, W) float32 left disparity (px), negative where invalid.
+
+    Untextured pixels (`cfg.texture_threshold`) are marked invalid, as SGBM's matches there are noise.
+    """
+    left = cv2.cvtColor(left_rgb, cv2.COLOR_RGB2GRAY)
+    right = cv2.cvtColor(right_rgb, cv2.COLOR_RGB2GRAY)
+    # OpenCV returns fixed-point disparities with 4 fractional bits.
+    disparity = matcher.compute(left, right).astype(np.float32) / 16.0
+    if cfg.texture_threshold > 0:
+        disparity[~textured(left, cfg.block_size, cfg.texture_threshold)] = -1.0
+    return disparity
+
+
 def disparity_to_depth(disparity_px: np.ndarray, camera: CameraModel, max_depth_m: float) -> np.ndarray:
     """Z-depth (m) from disparity (px); pixels without a valid match (<= 0) or too far become NaN."""
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -78,13 +93,7 @@ class SgbmPerceiver:
 
     def disparity(self, frame: StereoFrame) -> np.ndarray:
         """(H, W) float32 disparity of the left image (px); invalid pixels are negative."""
-        left = cv2.cvtColor(frame.left_rgb, cv2.COLOR_RGB2GRAY)
-        right = cv2.cvtColor(frame.right_rgb, cv2.COLOR_RGB2GRAY)
-        # OpenCV returns fixed-point disparities with 4 fractional bits.
-        disparity = self._matcher.compute(left, right).astype(np.float32) / 16.0
-        if self.cfg.texture_threshold > 0:
-            disparity[~textured(left, self.cfg.block_size, self.cfg.texture_threshold)] = -1.0
-        return disparity
+        return pair_disparity(frame.left_rgb, frame.right_rgb, self._matcher, self.cfg)
 
     def infer(self, frame: StereoFrame, max_level: int = NUM_LEVELS) -> tuple[OccupancyPyramid, ComputeRecord]:
         """Occupancy of levels 1..max_level from SGBM depth."""

@@ -40,7 +40,7 @@ from typing import Any
 import torch
 from torch.utils.data import DataLoader, Dataset, Subset
 
-from simnav.config import save_config, to_dict
+from simnav.config import SgbmConfig, save_config, to_dict
 from simnav.errors import ConfigError
 from simnav.io import atomic_write_bytes
 from simnav.perception.metrics import evaluate_pyramid
@@ -147,8 +147,10 @@ def forward_batch(model: StereoVoxelNet, batch: dict[str, Any], device: torch.de
         if keep_cost_volume:
             raise ValueError("a batch of cached cost volumes cannot train the plane loss (its front end is frozen)")
         return model.forward_from_volume(batch["volume"].to(device, non_blocking=True), NUM_LEVELS, masks)
+    disparity = batch.get("sgbm_disparity")
+    extra = {} if disparity is None else {"disparity": disparity.to(device, non_blocking=True)}
     return model(batch["left"].to(device, non_blocking=True), batch["right"].to(device, non_blocking=True),
-                 NUM_LEVELS, masks, keep_cost_volume=keep_cost_volume)
+                 NUM_LEVELS, masks, keep_cost_volume=keep_cost_volume, **extra)
 
 
 def loss_options(cfg: TrainingConfig, grid: VoxelGridSpec) -> dict[str, Any]:
@@ -446,15 +448,17 @@ def train(data_dir: Path | str | Sequence[Path | str], model_preset: str, out_di
         raise ConfigError(f"{out} already holds a training run; continue it with --resume "
                           f"{out / 'checkpoints' / 'last.pt'} or choose another --out folder")
     input_size = (model_cfg.input_width_px, model_cfg.input_height_px)
+    # A network with SGBM evidence takes SGBM's disparity of each pair, with the settings trials run it with.
+    sgbm = SgbmConfig() if getattr(model_cfg, "sgbm_evidence", False) else None
     train_parts, val_parts = [], []
     for root in roots:
         part = open_split(root, "train", cfg.on_error, cfg.allow_incomplete, input_size,
-                          load_depth=cfg.plane_loss_weight > 0)
+                          load_depth=cfg.plane_loss_weight > 0, sgbm=sgbm)
         if part is None:
             raise ConfigError(f"dataset {root}: the train split holds no samples")
         check_dataset_fits(root, part.calib, model_cfg, model_preset)
         train_parts.append(part)
-        val_part = open_split(root, cfg.val_split, cfg.on_error, cfg.allow_incomplete, input_size)
+        val_part = open_split(root, cfg.val_split, cfg.on_error, cfg.allow_incomplete, input_size, sgbm=sgbm)
         if val_part is not None:
             val_parts.append(val_part)
         elif len(roots) > 1:

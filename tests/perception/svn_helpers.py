@@ -7,6 +7,7 @@ import dataclasses
 import torch
 
 from simnav.perception.stereovoxelnet import StereoVoxelNetConfig, load_model_config
+from simnav.types import CameraModel
 
 TINY_H, TINY_W = 128, 160
 
@@ -35,3 +36,15 @@ def randomise_batchnorm(module: torch.nn.Module, seed: int = 0) -> None:
             m.bias.data = 0.4 * torch.rand(n, generator=gen) - 0.2
             m.running_mean.data = 0.2 * torch.rand(n, generator=gen)
             m.running_var.data = 0.5 + torch.rand(n, generator=gen)
+
+
+def tiny_lifted(**changes: object) -> StereoVoxelNetConfig:
+    """The lifted preset at a 128x160 input (focal length scaled with the width)."""
+    cfg = load_model_config("lifted")
+    fx = cfg.fx_px * TINY_W / cfg.input_width_px
+    return dataclasses.replace(cfg, input_height_px=TINY_H, input_width_px=TINY_W, fx_px=fx, **changes)
+
+
+def tiny_camera(cfg: StereoVoxelNetConfig) -> CameraModel:
+    """The camera of `tiny_lifted()`: its input size and focal length, principal point at the centre."""
+    return CameraModel(TINY_W, TINY_H, cfg.fx_px, cfg.fx_px, (TINY_W - 1) / 2, (TINY_H - 1) / 2, 0.12, 0.05, 20.0)

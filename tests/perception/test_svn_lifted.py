@@ -2,14 +2,13 @@ import dataclasses
 
 import pytest
 import torch
-from svn_helpers import TINY_H, TINY_W, images
+from svn_helpers import TINY_H, TINY_W, images, tiny_camera, tiny_lifted
 
 from simnav.perception.stereovoxelnet import (
     CheckpointError,
     build_model,
     input_scale,
     load_checkpoint,
-    load_model_config,
     save_checkpoint,
 )
 from simnav.perception.stereovoxelnet.lifting import (
@@ -19,13 +18,6 @@ from simnav.perception.stereovoxelnet.lifting import (
     voxel_rays,
 )
 from simnav.types import CameraModel
-
-
-def tiny_lifted(**changes: object):
-    """The lifted preset at a 128x160 input (focal length scaled with the width)."""
-    cfg = load_model_config("lifted")
-    fx = cfg.fx_px * TINY_W / cfg.input_width_px
-    return dataclasses.replace(cfg, input_height_px=TINY_H, input_width_px=TINY_W, fx_px=fx, **changes)
 
 
 def test_a_voxel_narrower_than_the_minimum_span_spreads_its_depth_samples_over_it():
@@ -40,11 +32,6 @@ def test_a_voxel_narrower_than_the_minimum_span_spreads_its_depth_samples_over_i
     # At 0.5 m it spans fb/0.4 - fb/0.6 = 18.8 px, more than the minimum: its own depth span is kept.
     assert torch.equal(wide.disparity_px[1], own.disparity_px[1])
     assert torch.equal(wide.u_px, own.u_px) and torch.equal(wide.in_view, own.in_view)
-
-
-def tiny_camera(cfg) -> CameraModel:
-    """The camera of `tiny_lifted()`: its input size and focal length, principal point at the centre."""
-    return CameraModel(TINY_W, TINY_H, cfg.fx_px, cfg.fx_px, (TINY_W - 1) / 2, (TINY_H - 1) / 2, 0.12, 0.05, 20.0)
 
 
 def test_matching_score_peaks_exactly_at_the_voxels_at_the_known_disparity():

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from simnav.cli import run
-from simnav.config import SimnavConfig, load_config
+from simnav.config import SgbmConfig, SimnavConfig, load_config
 from simnav.data import DatasetError, generate_dataset
 from simnav.errors import ConfigError
 from simnav.perception.stereovoxelnet import CheckpointError, build_model, load_checkpoint, load_model_config
@@ -271,6 +271,19 @@ def test_cli_names_missing_initial_weights(dataset: Path, tmp_path: Path, capsys
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "nope.pt not found" in err[0]
     assert not out.exists()
+
+
+def test_a_network_with_sgbm_evidence_trains_on_sgbm_disparities_of_the_pairs(dataset: Path, tmp_path: Path) -> None:
+    # The lifted-sgbm preset at the tiny dataset's 160x128 camera.
+    tiny_rig = ["input_height_px=128", "input_width_px=160", "fx_px=67.0"]
+    item = SimStereoDataset(dataset, "train", sgbm=SgbmConfig())[0]
+    assert item["sgbm_disparity"].shape == (128, 160) and (item["sgbm_disparity"] > 0).any()
+    result = train(dataset, "lifted-sgbm", tmp_path / "run", fast_config(max_steps=2, plane_loss_weight=0.0),
+                   model_overrides=tiny_rig)
+    weights = torch.load(result.last_checkpoint, weights_only=True)["state_dict"]
+    # The branches start at zero and the two steps moved them: they were fed and trained.
+    assert weights["sgbm_evidence4.out.weight"].abs().sum() > 0
+    assert weights["sgbm_evidence3.out.weight"].abs().sum() > 0
 
 
 def test_run_outputs_and_export(trained: Path, tmp_path: Path) -> None:

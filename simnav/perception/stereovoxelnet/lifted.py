@@ -21,6 +21,9 @@ sparse decoder that computes only below occupied voxels, and early exit through 
     level 4 (64^3, sparse): the children of occupied level-3 voxels, lifted from the half-resolution maps
                             (twice the disparity resolution): matching_features -> Linear + BN + ReLU,
                             [that, x3 of the parent] -> 2 submanifold Conv3d k3 (16) -> head -> p4
+    (with `sgbm_evidence`, the network also takes SGBM's disparity map (B, H, W): its points per 64^3 voxel, and
+    per 32^3 voxel their sums, become two channels (simnav.perception.stereovoxelnet.evidence) that a branch
+    starting at zero adds to E3 in view and to each 64^3 site's embedding)
 
 Why these choices (each measured or forced by these cores):
 - Features: a 2-stage CNN of 46k parameters (0.78 GMAC for both images at 448x256; `simnav model-info`). The
@@ -48,6 +51,13 @@ from torch import nn
 
 from simnav.perception.stereovoxelnet.blocks import conv_bn, fuse_conv_bn, init_weights
 from simnav.perception.stereovoxelnet.decoder import children_mask, gate_mask, sparse_bn_relu
+from simnav.perception.stereovoxelnet.evidence import (
+    EVIDENCE_CHANNELS,
+    evidence_features,
+    face_pixels,
+    point_counts,
+    pooled_counts,
+)
 from simnav.perception.stereovoxelnet.lifting import (
     GEOMETRY_CHANNELS,
     geometry_channels,
@@ -182,12 +192,14 @@ class Embedding(nn.Module):
         return sparse_bn_relu(self.linear(x), self.bn)
 
 
-class HalfResolutionLift(nn.Module):
-    """The 32^3 sites' matching on the half-resolution maps, added to their quarter-resolution embedding.
+class ZeroStartBranch(nn.Module):
+    """Per-voxel features added to an embedding, through a branch whose output starts at zero.
 
-    (N, C_in) matching features -> Linear + BN + ReLU -> Linear (HIDDEN -> HIDDEN, starting at zero) -> (N, HIDDEN).
+    (N, C_in) features -> Linear + BN + ReLU -> Linear (HIDDEN -> HIDDEN, starting at zero) -> (N, HIDDEN).
     The zero Linear comes after the ReLU, so the branch adds nothing at the start and still gets gradients (a zero
     layer before a ReLU would pass none): weights without it start a network with it as the same function.
+    Used for the 32^3 sites' matching on the half-resolution maps (`level3_half_lift`) and for SGBM's evidence
+    (`sgbm_evidence`).
     """
 
     def __init__(self, in_ch: int) -> None:
@@ -266,7 +278,9 @@ class LiftedStereoNet(nn.Module):
         lifted_in = config.lift_groups * config.lift_samples + LEFT_CHANNELS + GEOMETRY_CHANNELS
         self.embed3 = Embedding(lifted_in)
         self.embed4 = Embedding(lifted_in)
-        self.fine_lift3 = HalfResolutionLift(lifted_in) if config.level3_half_lift else None
+        self.fine_lift3 = ZeroStartBranch(lifted_in) if config.level3_half_lift else None
+        self.sgbm_evidence3 = ZeroStartBranch(EVIDENCE_CHANNELS) if config.sgbm_evidence else None
+        self.sgbm_evidence4 = ZeroStartBranch(EVIDENCE_CHANNELS) if config.sgbm_evidence else None
         self.level1 = nn.Sequential(conv3_bn_relu(HIDDEN, HIDDEN), conv3_bn_relu(HIDDEN, HIDDEN))
         self.head1 = nn.Conv3d(HIDDEN, 1, 1)
         self.level2 = nn.Sequential(conv3_bn_relu(2 * HIDDEN, HIDDEN), conv3_bn_relu(HIDDEN, HIDDEN))
@@ -277,8 +291,9 @@ class LiftedStereoNet(nn.Module):
         self.planes = tuple(range(MATCH_PLANES))
         init_weights(self)
         self.features.zero_half_context()
-        if self.fine_lift3 is not None:
-            self.fine_lift3.zero_output()
+        for branch in (self.fine_lift3, self.sgbm_evidence3, self.sgbm_evidence4):
+            if branch is not None:
+                branch.zero_output()
         for head in (self.head1, self.head2, self.level3.head, self.level4.head):
             nn.init.constant_(head.bias, PRIOR_LOGIT)
         self._register_projections()
@@ -342,6 +357,13 @@ class LiftedStereoNet(nn.Module):
             self.register_buffer(f"left_coords{suffix}", left, persistent=False)
             self.register_buffer(f"right_coords{suffix}", right, persistent=False)
             self.register_buffer(f"geometry{suffix}", geometry, persistent=False)
+        if cfg.sgbm_evidence:
+            # Pixels of a voxel face at its centre's depth: the evidence's coverage divides by them. 32^3: the voxels
+            # in view (the order of index3); 64^3: every voxel (sites are looked up by flat index).
+            z3 = torch.from_numpy(grid.centres(3)[..., 2]).reshape(-1).float()[self.index3]
+            z4 = torch.from_numpy(grid.centres(4)[..., 2]).reshape(-1).float()
+            self.register_buffer("face_px3", face_pixels(z3, grid.level_voxel_size_m(3), rig.fx_px), persistent=False)
+            self.register_buffer("face_px4", face_pixels(z4, grid.level_voxel_size_m(4), rig.fx_px), persistent=False)
 
     def _weights_channels_last(self) -> None:
         for m in self.features.modules():
@@ -372,7 +394,8 @@ class LiftedStereoNet(nn.Module):
         return self
 
     def forward(self, left: torch.Tensor, right: torch.Tensor, max_level: int = NUM_LEVELS,
-                masks: Sequence[torch.Tensor] | None = None, keep_cost_volume: bool = False) -> NetworkOutput:
+                masks: Sequence[torch.Tensor] | None = None, keep_cost_volume: bool = False,
+                disparity: torch.Tensor | None = None) -> NetworkOutput:
         """Run the network.
 
         Args:
@@ -382,6 +405,8 @@ class LiftedStereoNet(nn.Module):
             masks: sparse mode, training: ground-truth occupancy (B, g, g, g) bool of levels 1..max_level-1 that
                 gate the next level (with `decoder.union_with_predictions`, or-ed with the predictions).
             keep_cost_volume: also return the matching volume (`matching_volume`, training's disparity loss).
+            disparity: with `sgbm_evidence` (and only then), SGBM's (B, H, W) left disparity at the input size
+                (input px, <= 0 where it found no match).
 
         Returns:
             NetworkOutput with the probabilities of levels 1..max_level and the compute record.
@@ -391,6 +416,10 @@ class LiftedStereoNet(nn.Module):
         if self.inference_optimized and self.training:
             raise RuntimeError("this network was folded by optimize_for_inference() and cannot train")
         check_image_pair(self.config, left, right)
+        if self.config.sgbm_evidence != (disparity is not None):
+            raise ValueError("this network was built with sgbm_evidence; pass SGBM's disparity map"
+                             if self.config.sgbm_evidence else
+                             "a disparity map was given to a network without sgbm_evidence")
         sink = MacSink()
         stage_ms: dict[str, float] = {}
         with self._mac_hooks.attached(sink):
@@ -404,20 +433,35 @@ class LiftedStereoNet(nn.Module):
             b = left.shape[0]
             with sink.in_stage("lifting"):
                 t0 = time.perf_counter()
-                volume = self._lift_level3(quarter[:b], quarter[b:], sink)
+                counts = None
+                if disparity is not None:
+                    if disparity.shape[0] != b:
+                        raise ValueError(f"expected {b} disparity maps, got {disparity.shape[0]}")
+                    counts4 = point_counts(disparity, self.config.rig(), self.config.grid(), sink)
+                    counts = (pooled_counts(counts4, self.config.grid().level_size(4)), counts4)
+                volume = self._lift_level3(quarter[:b], quarter[b:], sink, None if counts is None else counts[0])
                 stage_ms["lifting"] = (time.perf_counter() - t0) * 1e3
-            probs, active = self._decode(volume, half[:b], half[b:], max_level, masks, sink, stage_ms)
+            probs, active = self._decode(volume, half[:b], half[b:], max_level, masks, sink, stage_ms,
+                                         None if counts is None else counts[1])
         matching = matching_volume(quarter[:b], quarter[b:], len(self.planes)) if keep_cost_volume else None
         return NetworkOutput(probs, dict(sink.macs), stage_ms, active, len(probs), matching)
 
-    def _lift_level3(self, left: torch.Tensor, right: torch.Tensor, sink: MacSink) -> torch.Tensor:
-        """(B, 32, h, w) quarter maps -> E3 (B, HIDDEN, g3, g3, g3), the embedded matching of every voxel in view."""
+    def _lift_level3(self, left: torch.Tensor, right: torch.Tensor, sink: MacSink,
+                     counts3: torch.Tensor | None = None) -> torch.Tensor:
+        """(B, 32, h, w) quarter maps -> E3 (B, HIDDEN, g3, g3, g3), the embedded matching of every voxel in view.
+
+        `counts3` (B, g3^3): SGBM points per 32^3 voxel, with `sgbm_evidence`.
+        """
         b = left.shape[0]
         n, k = self.right_coords3.shape[:2]
         feats = matching_features(left, right, self.left_coords3.expand(b, n, 2),
                                   self.right_coords3.expand(b, n, k, 2), self.geometry3.expand(b, -1, n),
                                   self.config.lift_groups, LEFT_CHANNELS, sink)
-        emb = self.embed3(feats.transpose(1, 2).reshape(b * n, -1)).reshape(b, n, HIDDEN)
+        emb = self.embed3(feats.transpose(1, 2).reshape(b * n, -1))
+        if counts3 is not None:
+            evidence = evidence_features(counts3[:, self.index3].reshape(-1), self.face_px3.repeat(b))
+            emb = emb + self.sgbm_evidence3(evidence)
+        emb = emb.reshape(b, n, HIDDEN)
         g = self.config.grid().level_size(3)
         volume = emb.new_zeros(b, HIDDEN, g * g * g)
         volume = volume.index_copy(2, self.index3, emb.transpose(1, 2))
@@ -448,8 +492,8 @@ class LiftedStereoNet(nn.Module):
         return torch.cat(parts) if parts else left.new_zeros(0, self.embed4.linear.in_features)
 
     def _decode(self, volume: torch.Tensor, half_left: torch.Tensor, half_right: torch.Tensor, max_level: int,
-                masks: Sequence[torch.Tensor] | None, sink: MacSink, stage_ms: dict[str, float]
-                ) -> tuple[tuple[torch.Tensor, ...], tuple[int, ...]]:
+                masks: Sequence[torch.Tensor] | None, sink: MacSink, stage_ms: dict[str, float],
+                counts4: torch.Tensor | None = None) -> tuple[tuple[torch.Tensor, ...], tuple[int, ...]]:
         b = volume.shape[0]
         probs: list[torch.Tensor] = []
         active: list[int] = []
@@ -484,6 +528,10 @@ class LiftedStereoNet(nn.Module):
                         own = own + self.fine_lift3(self._lift_sites(half_left, half_right, sites, 3, "3h", sink))
                 else:
                     own = self.embed4(self._lift_sites(half_left, half_right, sites, 4, "4", sink))
+                    if counts4 is not None:
+                        flat = (sites[:, 1] * g + sites[:, 2]) * g + sites[:, 3]
+                        own = own + self.sgbm_evidence4(evidence_features(counts4[sites[:, 0], flat],
+                                                                          self.face_px4[flat]))
                 feats = torch.cat((own, up.repeat_interleave(8, dim=0)), dim=1)
                 block = self.level3 if level == 3 else self.level4
                 h, logits = block(SparseVoxels(sites, feats, b, g), sink)
@@ -502,6 +550,7 @@ class LiftedStereoNet(nn.Module):
         return tuple(probs), tuple(active)
 
     @torch.inference_mode()
-    def infer(self, left: torch.Tensor, right: torch.Tensor, max_level: int = NUM_LEVELS) -> NetworkOutput:
-        """Inference: eval mode expected, no autograd, own predictions as masks."""
-        return self.forward(left, right, max_level)
+    def infer(self, left: torch.Tensor, right: torch.Tensor, max_level: int = NUM_LEVELS,
+              disparity: torch.Tensor | None = None) -> NetworkOutput:
+        """Inference: eval mode expected, no autograd, own predictions as masks (`disparity`: see `forward`)."""
+        return self.forward(left, right, max_level, disparity=disparity)

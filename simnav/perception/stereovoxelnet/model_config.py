@@ -85,6 +85,10 @@ class StereoVoxelNetConfig:
     level3_half_lift: bool = spec(False, doc="lifted: the 32^3 level's active sites also match on the "
                                              "half-resolution maps (twice the disparity resolution of the quarter "
                                              "maps of its dense lifting), through a branch that starts at zero")
+    sgbm_evidence: bool = spec(False, doc="lifted: the network also takes SGBM's disparity map and adds its points "
+                                          "per voxel (count and face coverage) to the 32^3 lifting and the 64^3 "
+                                          "sites, through branches that start at zero (simnav.perception."
+                                          "stereovoxelnet.evidence)")
 
     def __post_init__(self) -> None:
         for name in ("input_height_px", "input_width_px"):

@@ -25,8 +25,9 @@ log = logging.getLogger(__name__)
 
 _PARAM_STAGES = {"features": ("features", "reduction"), "cost_volume": ("cost_volume",),
                  "encoder": ("encoder",), "decoder": ("decoder",)}
-_LIFTED_PARAM_STAGES = {"features": ("features",), "lifting": ("embed3",),
-                        "decoder": ("level1", "head1", "level2", "head2", "level3", "embed4", "level4")}
+_LIFTED_PARAM_STAGES = {"features": ("features",), "lifting": ("embed3", "sgbm_evidence3"),
+                        "decoder": ("level1", "head1", "level2", "head2", "fine_lift3", "level3", "embed4",
+                                    "sgbm_evidence4", "level4")}
 # thop's per-module report -> our stages; decoder children -> levels.
 _THOP_STAGES = {"features": ("features", "reduction"), "cost_volume": ("cost_volume",), "encoder": ("encoder",)}
 _THOP_LEVELS = {"decoder_l1": ("deconv1", "deconv2", "heads.0"), "decoder_l2": ("deconv3", "heads.1"),
@@ -111,9 +112,12 @@ def _lifted_info(config: StereoVoxelNetConfig) -> dict[str, Any]:
     model = build_model(dataclasses.replace(config, decoder="dense"), seed=0).eval()
     shape = (1, 3, config.input_height_px, config.input_width_px)
     image = torch.zeros(shape)
+    # With SGBM evidence the binning is charged per pixel whatever the disparities are.
+    disparity = torch.zeros(1, config.input_height_px, config.input_width_px) if config.sgbm_evidence else None
     with torch.inference_mode():
-        out = model(image, image)
-    params = {k: sum(count_parameters(getattr(model, n)) for n in names) for k, names in _LIFTED_PARAM_STAGES.items()}
+        out = model(image, image, disparity=disparity)
+    params = {k: sum(count_parameters(getattr(model, n)) for n in names if getattr(model, n) is not None)
+              for k, names in _LIFTED_PARAM_STAGES.items()}
     per_stage = {k: int(v) for k, v in out.macs.items()}
     return {
         "config": to_dict(config),

@@ -1,0 +1,92 @@
+"""Classical stereo evidence for the lifted network: SGBM's disparity map binned into per-voxel point counts.
+
+The lifted network matches learned features on the quarter- and half-resolution maps, where a 0.1 m depth step at
+3 m is 0.13 px of disparity; beyond 2 m SGBM's 64^3 voxels are better than the network's (docs/results/
+lifted-network.md, by depth band), because SGBM refines its disparity to 1/16 px at full resolution. SGBM also
+imagines obstacles on weak texture, which the network does not. With `sgbm_evidence` the network gets SGBM's
+points as an input of its occupancy decision and learns where to trust them: the geometry stays computed, the
+matching comes from both, and only the decision is learned.
+
+Frames and units: the disparity map is (B, H, W) at the network input size, in input px of the left image,
+<= 0 (or not finite) where SGBM found no match; a valid pixel (u, v) with disparity d lies at depth z = fx b / d
+and is back-projected with the model's pinhole rig into the left camera optical frame (x right, y down, z forward,
+metres), then binned into the finest voxel grid (simnav.voxels: indices [ix, iy, iz], flattened as
+(ix * g + iy) * g + iz). Coarser levels sum their children's counts.
+
+Channels per voxel (`EVIDENCE_CHANNELS`):
+    log1p(n)   n = SGBM points inside the voxel
+    coverage   n / (fx s / z)^2, clipped to `COVERAGE_CLIP`: the share of the voxel's face (edge s at the depth z of
+               its centre, seen from the camera) that the points cover; a surface facing the camera fills about 1
+               at any depth, so this channel does not fade with distance as the raw count does
+"""
+
+from __future__ import annotations
+
+import torch
+
+from simnav.perception.stereovoxelnet.lifting import MIN_DEPTH_M, PinholeRig
+from simnav.perception.stereovoxelnet.macs import MacSink
+from simnav.voxels import VoxelGridSpec
+
+#: Channels of the evidence per voxel: log1p(count) and coverage.
+EVIDENCE_CHANNELS = 2
+#: Coverage above this carries no more information (several pixels' points in one voxel face).
+COVERAGE_CLIP = 4.0
+#: Multiply-accumulates charged per pixel for the back-projection and the binning (the MAC counter's convention
+#: for work that is not a layer: what a MAC-priced device would do for it).
+MACS_PER_PIXEL = 8
+
+
+def point_counts(disparity_px: torch.Tensor, rig: PinholeRig, grid: VoxelGridSpec, sink: MacSink | None = None
+                 ) -> torch.Tensor:
+    """SGBM points per finest-level voxel.
+
+    Args:
+        disparity_px: (B, H, W) left-image disparity at the network input size (px); <= 0 or not finite = no match.
+        rig: the camera at the network input size.
+        grid: the finest voxel grid (left camera optical frame).
+        sink: charged `MACS_PER_PIXEL` per pixel, if given.
+
+    Returns:
+        (B, g^3) float32 counts, g = grid.n_voxels, voxels flattened as (ix * g + iy) * g + iz.
+    """
+    b, h, w = disparity_px.shape
+    if (w, h) != (rig.width_px, rig.height_px):
+        raise ValueError(f"expected a disparity map of {rig.height_px}x{rig.width_px} px (the network input), "
+                         f"got {h}x{w}")
+    g = grid.n_voxels
+    d = disparity_px.float()
+    valid = torch.isfinite(d) & (d > 0)
+    z = rig.fx_px * rig.baseline_m / torch.where(valid, d, torch.ones_like(d))
+    v, u = torch.meshgrid(torch.arange(h, dtype=torch.float32), torch.arange(w, dtype=torch.float32), indexing="ij")
+    x = (u - rig.cx_px) * z / rig.fx_px
+    y = (v - rig.cy_px) * z / rig.fy_px
+    lo = grid.min_m
+    ix = torch.floor((x - float(lo[0])) / grid.voxel_size_m).long()
+    iy = torch.floor((y - float(lo[1])) / grid.voxel_size_m).long()
+    iz = torch.floor((z - float(lo[2])) / grid.voxel_size_m).long()
+    inside = valid & (ix >= 0) & (ix < g) & (iy >= 0) & (iy < g) & (iz >= 0) & (iz < g)
+    batch = torch.arange(b).view(b, 1, 1).expand(b, h, w)
+    flat = ((batch * g + ix) * g + iy) * g + iz
+    counts = torch.bincount(flat[inside], minlength=b * g ** 3).float()
+    if sink is not None:
+        sink.add(b * h * w * MACS_PER_PIXEL)
+    return counts.view(b, g ** 3)
+
+
+def pooled_counts(counts: torch.Tensor, grid_size: int) -> torch.Tensor:
+    """(B, g^3) counts of a level -> (B, (g/2)^3) counts of the level above (each voxel sums its 8 children)."""
+    b, g = counts.shape[0], grid_size
+    c = g // 2
+    return counts.view(b, c, 2, c, 2, c, 2).sum(dim=(2, 4, 6)).reshape(b, c ** 3)
+
+
+def face_pixels(centres_z_m: torch.Tensor, voxel_size_m: float, fx_px: float) -> torch.Tensor:
+    """(N,) pixels a voxel face of edge `voxel_size_m` covers at the depth of each centre: (fx s / z)^2."""
+    return (fx_px * voxel_size_m / centres_z_m.clamp(min=MIN_DEPTH_M)) ** 2
+
+
+def evidence_features(counts: torch.Tensor, face_px: torch.Tensor) -> torch.Tensor:
+    """(N,) point counts and (N,) face pixels of the same voxels -> (N, EVIDENCE_CHANNELS) features."""
+    coverage = (counts / face_px).clamp(max=COVERAGE_CLIP)
+    return torch.stack((torch.log1p(counts), coverage), dim=1)

@@ -1,0 +1,93 @@
+"""SGBM evidence in the lifted network: points binned per voxel, and a branch that grows from weights without it."""
+
+import pytest
+import torch
+from svn_helpers import TINY_H, TINY_W, images, tiny_camera, tiny_lifted
+
+from simnav.perception.stereovoxelnet import build_model, save_checkpoint
+from simnav.perception.stereovoxelnet.evidence import (
+    MACS_PER_PIXEL,
+    evidence_features,
+    face_pixels,
+    point_counts,
+    pooled_counts,
+)
+from simnav.perception.stereovoxelnet.macs import MacSink
+
+
+def plane_disparity(cfg, depth_m: float, batch: int = 1) -> torch.Tensor:
+    """(B, H, W) disparity of a fronto-parallel plane at `depth_m` filling the view."""
+    return torch.full((batch, TINY_H, TINY_W), cfg.fx_px * cfg.baseline_m / depth_m)
+
+
+def test_a_plane_lands_in_the_slab_at_its_depth_and_covers_the_faces_it_fills():
+    cfg = tiny_lifted()
+    rig, grid = cfg.rig(), cfg.grid()
+    g, s = grid.n_voxels, grid.voxel_size_m
+    depth = 2.03  # inside slab iz = 20 (2.0-2.1 m)
+    disparity = plane_disparity(cfg, depth)
+    disparity[0, :10] = 0.0  # no match: skipped
+    disparity[0, 10:20] = float("nan")
+    sink = MacSink()
+    counts = point_counts(disparity, rig, grid, sink).view(g, g, g)
+    per_slab = counts.sum(dim=(0, 1))
+    assert per_slab.nonzero().flatten().tolist() == [20]
+    # Every valid pixel whose ray stays inside the ROI's lateral extent is counted once.
+    u = torch.arange(TINY_W, dtype=torch.float32)
+    v = torch.arange(20, TINY_H, dtype=torch.float32)
+    x = (u - rig.cx_px) * depth / rig.fx_px
+    y = (v - rig.cy_px) * depth / rig.fy_px
+    inside_x = ((x >= grid.x_min_m) & (x < grid.x_min_m + g * s)).sum()
+    inside_y = ((y >= grid.y_min_m) & (y < grid.y_min_m + g * s)).sum()
+    assert per_slab[20] == inside_x * inside_y
+    assert sink.total == TINY_H * TINY_W * MACS_PER_PIXEL
+    # A voxel face the plane fills has about its own pixel area of points: coverage near 1 at any depth.
+    z_centre = torch.tensor([grid.z_min_m + 20.5 * s])
+    filled = counts[:, :, 20][counts[:, :, 20] > 0]
+    interior = filled[filled >= filled.median()]
+    coverage = evidence_features(interior, face_pixels(z_centre, s, rig.fx_px).expand_as(interior))[:, 1]
+    assert 0.7 < float(coverage.median()) < 1.4
+    # The 32^3 level sums its children.
+    coarse = pooled_counts(counts.view(1, -1), g).view(g // 2, g // 2, g // 2)
+    assert coarse.sum() == counts.sum() and coarse.sum(dim=(0, 1)).nonzero().flatten().tolist() == [10]
+
+
+def test_the_evidence_branch_grows_from_weights_without_it_and_trains(tmp_path):
+    from simnav.training.state import load_initial_weights
+
+    torch.manual_seed(0)
+    plain_cfg = tiny_lifted()
+    plain = build_model(plain_cfg, seed=3).eval()
+    path = save_checkpoint(tmp_path / "plain.pt", plain, plain_cfg, tiny_camera(plain_cfg))
+    grown_cfg = tiny_lifted(sgbm_evidence=True)
+    grown = build_model(grown_cfg, seed=5)
+    grown.load_state_dict(load_initial_weights(path, grown_cfg))
+    grown.eval()
+    left, right = images(1)
+    disparity = plane_disparity(grown_cfg, 1.5)
+    masks = [torch.ones(1, g, g, g, dtype=torch.bool) for g in (8, 16, 32)]
+    with torch.no_grad():
+        a = plain(left, right, masks=masks)
+        b = grown(left, right, masks=masks, disparity=disparity)
+    for pa, pb in zip(a.probabilities, b.probabilities, strict=True):
+        assert torch.equal(pa, pb)
+    # The binning and the two branches are counted in the stages they run in.
+    assert b.macs["lifting"] - a.macs["lifting"] >= TINY_H * TINY_W * MACS_PER_PIXEL
+    assert b.macs["decoder_l4"] > a.macs["decoder_l4"]
+    grown.train()
+    out = grown(left, right, masks=masks, disparity=disparity)
+    (out.probabilities[2].sum() + out.probabilities[3].sum()).backward()
+    assert grown.sgbm_evidence3.out.weight.grad.abs().sum() > 0
+    assert grown.sgbm_evidence4.out.weight.grad.abs().sum() > 0
+
+
+def test_the_disparity_map_is_required_exactly_when_the_network_uses_it():
+    left, right = images(1)
+    with_evidence = build_model(tiny_lifted(sgbm_evidence=True)).eval()
+    without = build_model(tiny_lifted()).eval()
+    with pytest.raises(ValueError, match="built with sgbm_evidence; pass SGBM's disparity map"):
+        with_evidence.infer(left, right)
+    with pytest.raises(ValueError, match="without sgbm_evidence"):
+        without.infer(left, right, disparity=torch.zeros(1, TINY_H, TINY_W))
+    with pytest.raises(ValueError, match="disparity map of 128x160 px"):
+        with_evidence.infer(left, right, disparity=torch.zeros(1, TINY_H // 2, TINY_W))
