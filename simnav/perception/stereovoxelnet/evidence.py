@@ -58,7 +58,8 @@ def point_counts(disparity_px: torch.Tensor, rig: PinholeRig, grid: VoxelGridSpe
     d = disparity_px.float()
     valid = torch.isfinite(d) & (d > 0)
     z = rig.fx_px * rig.baseline_m / torch.where(valid, d, torch.ones_like(d))
-    v, u = torch.meshgrid(torch.arange(h, dtype=torch.float32), torch.arange(w, dtype=torch.float32), indexing="ij")
+    v, u = torch.meshgrid(torch.arange(h, dtype=torch.float32, device=d.device),
+                          torch.arange(w, dtype=torch.float32, device=d.device), indexing="ij")
     x = (u - rig.cx_px) * z / rig.fx_px
     y = (v - rig.cy_px) * z / rig.fy_px
     lo = grid.min_m
@@ -66,7 +67,7 @@ def point_counts(disparity_px: torch.Tensor, rig: PinholeRig, grid: VoxelGridSpe
     iy = torch.floor((y - float(lo[1])) / grid.voxel_size_m).long()
     iz = torch.floor((z - float(lo[2])) / grid.voxel_size_m).long()
     inside = valid & (ix >= 0) & (ix < g) & (iy >= 0) & (iy < g) & (iz >= 0) & (iz < g)
-    batch = torch.arange(b).view(b, 1, 1).expand(b, h, w)
+    batch = torch.arange(b, device=d.device).view(b, 1, 1).expand(b, h, w)
     flat = ((batch * g + ix) * g + iy) * g + iz
     counts = torch.bincount(flat[inside], minlength=b * g ** 3).float()
     if sink is not None:
