@@ -67,7 +67,7 @@ class StereoVoxelNetPerceiver:
         self.model = model.optimize_for_inference()
         self.grid = grid
         self.sgbm_cfg = sgbm or SgbmConfig()
-        self._matcher = make_matcher(self.sgbm_cfg) if getattr(model.config, "sgbm_evidence", False) else None
+        self._matcher = make_matcher(self.sgbm_cfg) if model.config.sgbm_evidence else None
 
     @classmethod
     def from_config(cls, cfg: SimnavConfig) -> StereoVoxelNetPerceiver:

@@ -449,7 +449,7 @@ def train(data_dir: Path | str | Sequence[Path | str], model_preset: str, out_di
                           f"{out / 'checkpoints' / 'last.pt'} or choose another --out folder")
     input_size = (model_cfg.input_width_px, model_cfg.input_height_px)
     # A network with SGBM evidence takes SGBM's disparity of each pair, with the settings trials run it with.
-    sgbm = SgbmConfig() if getattr(model_cfg, "sgbm_evidence", False) else None
+    sgbm = SgbmConfig() if model_cfg.sgbm_evidence else None
     train_parts, val_parts = [], []
     for root in roots:
         part = open_split(root, "train", cfg.on_error, cfg.allow_incomplete, input_size,

@@ -57,7 +57,6 @@ class TrialLoop:
         self.scene, self.cfg, self.writer, self.video = scene, cfg, writer, video
         spec = scene.world.spec
         self.goal = np.asarray(spec.goal_xy, dtype=float)
-        self._goal_x, self._goal_y = (float(v) for v in spec.goal_xy)
         self.tolerance = cfg.trial.goal_tolerance_m or spec.goal_tolerance_m
         self.timeout = cfg.trial.timeout_s or spec.timeout_s
         self.dt = 1.0 / cfg.physics.rate_hz
@@ -173,7 +172,8 @@ class TrialLoop:
         if self.motion_start is None and \
                 math.hypot(x - self.start.x_m, y - self.start.y_m) >= self.cfg.trial.motion_start_m:
             self.motion_start = now
-        goal_distance = math.hypot(self._goal_x - x, self._goal_y - y)
+        gx, gy = self.goal
+        goal_distance = math.hypot(gx - x, gy - y)
         if goal_distance <= self.tolerance:
             self.goal_time = now
             return "goal"

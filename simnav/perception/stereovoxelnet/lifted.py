@@ -433,16 +433,15 @@ class LiftedStereoNet(nn.Module):
             b = left.shape[0]
             with sink.in_stage("lifting"):
                 t0 = time.perf_counter()
-                counts = None
+                counts3 = counts4 = None
                 if disparity is not None:
                     if disparity.shape[0] != b:
                         raise ValueError(f"expected {b} disparity maps, got {disparity.shape[0]}")
                     counts4 = point_counts(disparity, self.config.rig(), self.config.grid(), sink)
-                    counts = (pooled_counts(counts4, self.config.grid().level_size(4)), counts4)
-                volume = self._lift_level3(quarter[:b], quarter[b:], sink, None if counts is None else counts[0])
+                    counts3 = pooled_counts(counts4, self.config.grid().level_size(4))
+                volume = self._lift_level3(quarter[:b], quarter[b:], sink, counts3)
                 stage_ms["lifting"] = (time.perf_counter() - t0) * 1e3
-            probs, active = self._decode(volume, half[:b], half[b:], max_level, masks, sink, stage_ms,
-                                         None if counts is None else counts[1])
+            probs, active = self._decode(volume, half[:b], half[b:], max_level, masks, sink, stage_ms, counts4)
         matching = matching_volume(quarter[:b], quarter[b:], len(self.planes)) if keep_cost_volume else None
         return NetworkOutput(probs, dict(sink.macs), stage_ms, active, len(probs), matching)
 
