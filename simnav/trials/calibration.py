@@ -142,13 +142,17 @@ def calibrate_perception(cfg: SimnavConfig, frames: Sequence[StereoFrame], level
     """Fit the perception backend `cfg` names: every frame at every level in `levels`, `repeats` times."""
     perceiver = make_perceiver(cfg)
     perceiver.infer(frames[0], NUM_LEVELS)  # warm-up: first-call allocations are not a tick's cost
+    network = cfg.perception.backend == "stereovoxelnet"
     work, ms = [], []
     for frame in frames:
         for level in levels:
             for _ in range(repeats):
                 t0 = time.perf_counter()
                 _, record = perceiver.infer(frame, level)
-                ms.append((time.perf_counter() - t0) * 1e3)
+                # A network's SGBM evidence is charged at the `sgbm` stage (DeviceProfile.perception_ms): its
+                # own model fits the time without it.
+                inner_sgbm_ms = record.stage_ms.get("sgbm", 0.0) if network else 0.0
+                ms.append((time.perf_counter() - t0) * 1e3 - inner_sgbm_ms)
                 work.append(perception_work(record))
     return fit_stage(work, ms, units)
 

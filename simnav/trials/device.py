@@ -19,6 +19,12 @@ in the work that stage executed this tick (simnav.types.ComputeRecord and simnav
 
 (`UNITS` says what each unit counts and its scale.)
 
+A network preset the profile does not model is charged at its architecture's stage (`stereovoxelnet/lifted`
+for `lifted-sgbm`): the cost per GMAC and per active voxel is a property of the layers, and a preset's extra
+branches count their MACs. A network that runs SGBM for its evidence (`sgbm_evidence`) is charged SGBM's time on
+this computer, the `sgbm` stage's model of its pixel-disparities, on top of its own stage, which models the
+network's work alone (calibration fits it to the time without the SGBM call).
+
 The tick's delay is the sum over the stages that ran. It depends only on what the simulation did, so two runs
 of a trial give the same outcome on any host under any load. Profiles are YAML files in `configs/devices/`
 (a name) or anywhere (a path); `simnav calibrate-device` measures one on the machine it runs on
@@ -28,7 +34,7 @@ of a trial give the same outcome on any host under any load. Profiles are YAML f
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -36,6 +42,7 @@ from typing import Any
 from simnav.agents.base import AgentStep
 from simnav.config import SimnavConfig, read_yaml_mapping
 from simnav.errors import ConfigError
+from simnav.perception.stereovoxelnet.model_config import load_model_config
 from simnav.plugins import is_plugin_spec
 from simnav.resources import preset_path
 from simnav.types import ComputeRecord
@@ -125,9 +132,34 @@ class DeviceProfile:
         ms = self.stage("planning").ms({"trajectories": step.trajectories, "replans": step.replans})
         record = step.perception
         if record.level > 0:
-            ms += self.stage(perception_stage).ms(perception_work(record))
+            ms += self.perception_ms(perception_stage, record)
             ms += self.stage("mapping").ms({"voxels": step.mapped_voxels})
         return ms
+
+    def perception_ms(self, perception_stage: str, record: ComputeRecord) -> float:
+        """Simulated time (ms) of one perception call of `perception_stage` that executed `record`'s work.
+
+        A network stage charges the SGBM run inside it (`record.pixel_disparities`) at the `sgbm` stage, unless
+        its own model already has a rate for pixel-disparities.
+        """
+        model = self.stage(perception_stage)
+        work = perception_work(record)
+        if not perception_stage.startswith("stereovoxelnet/") or not record.pixel_disparities \
+                or "mega_pixel_disparities" in model.ms_per:
+            return model.ms(work)
+        return model.ms(work) + self.stage("sgbm").ms({"pixel_disparities": record.pixel_disparities})
+
+    def resolve(self, candidates: Sequence[str]) -> str:
+        """The first of `candidates` (`perception_stages(cfg)`) that this profile models.
+
+        Raises:
+            ConfigError: it models none of them (the message names the first and the way out).
+        """
+        for name in candidates:
+            if name in self.stages:
+                return name
+        self.stage(candidates[0])
+        raise AssertionError("unreachable: stage() raises for a stage the profile lacks")
 
     def to_json(self) -> dict[str, Any]:
         """The profile as a plain mapping, in the file format (`load_device_profile` reads it back)."""
@@ -142,11 +174,24 @@ def perception_work(record: ComputeRecord) -> dict[str, float]:
 
 
 def perception_stage(cfg: SimnavConfig) -> str:
-    """The profile stage that models `cfg.perception`: `stereovoxelnet/<model>`, `sgbm`, `oracle` or `plugin`."""
+    """The profile stage named for `cfg.perception`: `stereovoxelnet/<model>`, `sgbm`, `oracle` or `plugin`."""
     backend = cfg.perception.backend
     if backend == "stereovoxelnet":
         return f"stereovoxelnet/{cfg.perception.model}"
     return "plugin" if is_plugin_spec(backend) else backend
+
+
+def perception_stages(cfg: SimnavConfig) -> tuple[str, ...]:
+    """The stages that may model `cfg.perception`, best first: a network preset's own, then its architecture's.
+
+    Raises:
+        ConfigError: the network's model preset cannot be loaded.
+    """
+    own = perception_stage(cfg)
+    if cfg.perception.backend != "stereovoxelnet":
+        return (own,)
+    family = f"stereovoxelnet/{load_model_config(cfg.perception.model).architecture}"
+    return (own,) if family == own else (own, family)
 
 
 def _number(value: Any, where: str) -> float:

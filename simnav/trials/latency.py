@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 from simnav.agents.base import AgentStep
 from simnav.config import SimnavConfig
-from simnav.trials.device import DeviceProfile, load_device_profile, perception_stage
+from simnav.trials.device import DeviceProfile, load_device_profile, perception_stage, perception_stages
 from simnav.types import Twist
 
 
@@ -30,7 +30,8 @@ class LatencyModel:
         self.stage = perception_stage(cfg)
         if self.trial.latency == "device":
             self.profile = load_device_profile(self.trial.device)
-            self.profile.stage(self.stage)  # fail at the start, not at the first perceived tick
+            # Resolved now, so a profile that models none of them fails at the start, not at a perceived tick.
+            self.stage = self.profile.resolve(perception_stages(cfg))
 
     def delay_s(self, compute_s: float, step: AgentStep) -> float:
         """Simulated delay (s) of a tick whose agent took `compute_s` wall seconds to give `step`."""

@@ -11,7 +11,7 @@ from simnav.agents.stereo_dwa import StereoDwaAgent
 from simnav.cli import run
 from simnav.errors import ConfigError
 from simnav.trials.calibration import calibrate_device, fit_stage, write_profile
-from simnav.trials.device import load_device_profile
+from simnav.trials.device import load_device_profile, perception_stages
 from simnav.trials.records import read_steps
 from simnav.trials.runner import run_trial
 from simnav.types import ComputeRecord, Twist
@@ -49,6 +49,20 @@ def test_a_ticks_delay_is_the_profiles_cost_of_its_work(profile_path):
     assert profile.tick_ms("stereovoxelnet/lifted", skipped) == pytest.approx(12.0)  # planning only
     sgbm = AgentStep(Twist(), ComputeRecord(level=4, pixels=10**6, pixel_disparities=64 * 10**6))
     assert profile.tick_ms("sgbm", sgbm) == pytest.approx(10.0 + 1.0 + 6400.0 + 5.0)
+
+
+def test_a_network_preset_without_its_own_stage_is_charged_as_its_architecture_plus_its_sgbm(profile_path,
+                                                                                             fast_config):
+    profile = load_device_profile(profile_path)
+    cfg = fast_config("perception.backend=stereovoxelnet", "perception.model=lifted-sgbm")
+    stage = profile.resolve(perception_stages(cfg))
+    assert stage == "stereovoxelnet/lifted"  # the profile has no lifted-sgbm stage: the lifted layers' cost
+    step = AgentStep(Twist(), ComputeRecord(macs=10**9, level=4, pixel_disparities=2 * 10**6))
+    # planning 10, network 3 + 100 * 1, SGBM inside it 1 + 100 * 2, mapping 5
+    assert profile.tick_ms(stage, step) == pytest.approx(10.0 + 103.0 + 201.0 + 5.0)
+    with pytest.raises(ConfigError, match=r"no cost model for stage 'stereovoxelnet/sim'.*calibrate-device"):
+        profile.resolve(perception_stages(fast_config("perception.backend=stereovoxelnet",
+                                                      "perception.model=sim")))
 
 
 class SlowHostAgent(StereoDwaAgent):
