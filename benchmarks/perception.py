@@ -6,12 +6,15 @@ renders frames along a drive through a world and times `Perceiver.infer`: median
 The network's ms are also given as a multiple of the SGBM pipeline's ms measured in the same run. Then the
 decoder alone, dense against sparse, and the peak resident memory of the process.
 
-The network runs with the shipped checkpoint when one exists (its weights decide the sparse decoder's
-occupancy, hence its cost), else with random weights (stated in the output).
+The network runs with the checkpoint `--checkpoint PRESET=PATH` gives it, else the shipped checkpoint when one
+exists (its weights decide the sparse decoder's occupancy, hence its cost), else with random weights (stated in
+the output). A network with `sgbm_evidence` runs SGBM inside its call (the `perception.sgbm` settings): its ms
+include it.
 
     python benchmarks/perception.py            # 12 frames per configuration
     python benchmarks/perception.py --quick    # 4 frames
     python benchmarks/perception.py --models lifted
+    python benchmarks/perception.py --models lifted lifted-sgbm --checkpoint lifted-sgbm=RUN/cand.pt
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import machine, markdown_table, median_ms  # noqa: E402
 
 from simnav.config import format_override, load_config  # noqa: E402
-from simnav.perception.network_backend import StereoVoxelNetPerceiver, shipped_checkpoint  # noqa: E402
+from simnav.perception.network_backend import SHIPPED_CHECKPOINTS, StereoVoxelNetPerceiver, shipped_checkpoint  # noqa: E402
 from simnav.perception.oracle import OraclePerceiver  # noqa: E402
 from simnav.perception.sgbm import SgbmPerceiver  # noqa: E402
 from simnav.perception.stereovoxelnet import build_model, load_checkpoint, load_model_config  # noqa: E402
@@ -53,16 +56,17 @@ def frames_along_a_drive(world: str, n: int) -> list:
     return frames
 
 
-def network(preset: str, decoder: str, cfg) -> tuple[StereoVoxelNetPerceiver, str]:
+def network(preset: str, decoder: str, cfg, checkpoint: Path | None = None) -> tuple[StereoVoxelNetPerceiver, str]:
+    """The preset's perceiver with `checkpoint`, else its shipped one, else random weights; and what it runs."""
     model_cfg = load_model_config(preset, [format_override("decoder", decoder)])
-    path = shipped_checkpoint(preset)
-    if path.is_file():
+    path = checkpoint or (shipped_checkpoint(preset) if preset in SHIPPED_CHECKPOINTS else None)
+    if path is not None and path.is_file():
         model = load_checkpoint(path, cfg.camera.model(), model_cfg).model
-        weights = f"shipped checkpoint {path.name}"
+        weights = f"checkpoint {path.name}" if checkpoint else f"shipped checkpoint {path.name}"
     else:
         model = build_model(model_cfg)
         weights = "random weights (no shipped checkpoint yet)"
-    return StereoVoxelNetPerceiver(model, cfg.occupancy.grid()), weights
+    return StereoVoxelNetPerceiver(model, cfg.occupancy.grid(), cfg.perception.sgbm), weights
 
 
 def time_backend(perceiver, frames, level: int) -> tuple[float, float, list[float]]:
@@ -83,7 +87,12 @@ def main() -> None:
     parser.add_argument("--world", default="random:cluttered:1")
     parser.add_argument("--models", nargs="+", default=["sim", "lifted"],
                         help="network presets, each with its shipped checkpoint (configs/models/NAME.yaml)")
+    parser.add_argument("--checkpoint", action="append", default=[], metavar="PRESET=PATH",
+                        help="weights for a preset (repeatable), e.g. one that ships no checkpoint")
     args = parser.parse_args()
+    checkpoints = dict(item.split("=", 1) for item in args.checkpoint if "=" in item)
+    if len(checkpoints) != len(args.checkpoint) or any(not Path(p).is_file() for p in checkpoints.values()):
+        parser.error("--checkpoint takes PRESET=PATH with an existing checkpoint file")
     n = 4 if args.quick else 12
     cfg = load_config()
     torch.set_num_threads(cfg.perception.threads)
@@ -93,7 +102,8 @@ def main() -> None:
     weights = []
     for preset in args.models:
         for decoder in ("dense", "sparse"):
-            perceiver, what = network(preset, decoder, cfg)
+            path = Path(checkpoints[preset]) if preset in checkpoints else None
+            perceiver, what = network(preset, decoder, cfg, path)
             backends[f"stereovoxelnet {preset} ({decoder})"] = perceiver
         weights.append(f"{preset}: {what}")
 
