@@ -174,8 +174,10 @@ class EvalReport:
 
 
 def network_perceiver(checkpoint: Path, camera: CameraModel, mode: str, root: Path, calib: dict[str, Any],
-                      grid: VoxelGridSpec) -> tuple[StereoVoxelNetPerceiver, int]:
+                      grid: VoxelGridSpec, sgbm: SgbmConfig | None = None) -> tuple[StereoVoxelNetPerceiver, int]:
     """The checkpoint's network with the `mode` ("dense" / "sparse") decoder, and its parameter count.
+
+    `sgbm`: the SGBM settings a network with `sgbm_evidence` runs with (those of the table's SGBM row).
 
     Raises:
         CheckpointError / DatasetError: a checkpoint made for another camera, or one that does not fit the dataset.
@@ -184,7 +186,7 @@ def network_perceiver(checkpoint: Path, camera: CameraModel, mode: str, root: Pa
     check_dataset_fits(root, calib, ckpt.config, f"of checkpoint {checkpoint}")
     params = sum(p.numel() for p in ckpt.model.parameters())
     ckpt.model.set_decoder_mode(mode)
-    return StereoVoxelNetPerceiver(ckpt.model, grid), params
+    return StereoVoxelNetPerceiver(ckpt.model, grid, sgbm), params
 
 
 def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", checkpoint: Path | str | None = None,
@@ -245,7 +247,7 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
     params = 0
     for mode in DECODERS:
         if mode in decoders:
-            networks[f"network_{mode}"], params = network_perceiver(path, camera, mode, root, calib, grid)
+            networks[f"network_{mode}"], params = network_perceiver(path, camera, mode, root, calib, grid, sgbm)
     perceivers.update(networks)
     ckpt_extra = load_checkpoint(path).extra
     renderer_mismatch = renderer_warning(ckpt_extra, calib, path, root)
