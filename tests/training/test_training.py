@@ -284,6 +284,12 @@ def test_a_network_with_sgbm_evidence_trains_on_sgbm_disparities_of_the_pairs(da
     # The branches start at zero and the two steps moved them: they were fed and trained.
     assert weights["sgbm_evidence4.out.weight"].abs().sum() > 0
     assert weights["sgbm_evidence3.out.weight"].abs().sum() > 0
+    # Its export is scored by simnav eval, SGBM run inside the network's call as in trials.
+    exported = export_weights(result.last_checkpoint, tmp_path / "w.pt").path
+    evaluate(dataset, tmp_path / "eval", split="test", checkpoint=exported, num=2, decoders=("sparse",))
+    network = json.loads((tmp_path / "eval" / "results.json").read_text())["methods"]["network_sparse"]
+    assert [lv["level"] for lv in network["levels"]] == [1, 2, 3, 4]
+    assert all(0.0 <= lv["iou"] <= 1.0 for lv in network["levels"])
 
 
 def test_run_outputs_and_export(trained: Path, tmp_path: Path) -> None:
