@@ -25,7 +25,8 @@ from simnav.types import CameraModel, ComputeRecord, StereoFrame
 from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec
 
 #: The shipped checkpoint of each model preset: what `perception.model` runs when `perception.checkpoint` is unset.
-SHIPPED_CHECKPOINTS = {"sim": "stereovoxelnet-sim.pt", "lifted": "stereovoxelnet-lifted.pt"}
+SHIPPED_CHECKPOINTS = {"sim": "stereovoxelnet-sim.pt", "lifted": "stereovoxelnet-lifted.pt",
+                       "lifted-sgbm": "stereovoxelnet-lifted-sgbm.pt"}
 
 
 def shipped_checkpoint(model: str | None = None) -> Path:

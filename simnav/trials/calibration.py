@@ -41,7 +41,7 @@ from simnav.voxels import NUM_LEVELS
 log = logging.getLogger(__name__)
 
 #: The network presets a calibration measures by default: those simnav ships checkpoints for.
-DEFAULT_MODELS = ("lifted", "sim")
+DEFAULT_MODELS = ("lifted", "lifted-sgbm", "sim")
 
 
 def cpu_model() -> str:

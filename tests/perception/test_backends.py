@@ -49,3 +49,18 @@ def test_sgbm_gives_sensible_occupancy_on_a_textured_scene(frame_and_truth):
     assert record.stage_ms["disparity"] > 0
     # most occupied voxels SGBM reports are near true ones
     assert np.isfinite(metrics[3].chamfer.value_m2)
+
+
+def test_the_shipped_network_with_sgbm_evidence_sees_more_than_sgbm_alone(frame_and_truth):
+    # lifted-sgbm runs SGBM inside its call and decides from its points and its own matching: on this corridor
+    # it is ahead of SGBM's own voxels at every level (0.44 against 0.36 at 64^3 when written). Without the
+    # points (a broken hand-over) it scores below SGBM here.
+    cfg, frame, truth = frame_and_truth
+    sgbm = evaluate_pyramid(make_perceiver(load_config(overrides=["perception.backend=sgbm"])).infer(frame, 4)[0],
+                            truth)
+    perceiver = make_perceiver(load_config(overrides=["perception.model=lifted-sgbm"]))
+    pyramid, record = perceiver.infer(frame, 4)
+    network = evaluate_pyramid(pyramid, truth)
+    assert all(n.iou > s.iou + 0.03 for n, s in zip(network, sgbm, strict=True))
+    assert record.stage_ms["sgbm"] > 0 and record.pixel_disparities == frame.left_rgb.shape[0] * \
+        frame.left_rgb.shape[1] * cfg.perception.sgbm.num_disparities
