@@ -12,6 +12,7 @@ them (reading the cache is not timed either).
                                [--front-ends trained frozen] [--threads 2] [--decoders sparse dense]
                                [--no-deterministic] [--tiny]
     python benchmarks/train.py --model lifted --training lifted --data $DATA/sim --batch-sizes 4 8
+    python benchmarks/train.py --model lifted-sgbm --training lifted --data $DATA/sim --batch-sizes 4
 
 The lifted architecture has one stage (end to end: no front end to freeze); its loss options (per-sample IoU,
 band weights, the matching-volume plane loss) come from the training preset as in `simnav train`.
@@ -46,11 +47,16 @@ def synthetic_batch(batch_size: int, height: int, width: int, seed: int = 0) -> 
             "voxel_grid": [torch.cat([g[level] for g in grids]).float() for level in range(4)]}
 
 
-def dataset_batch(root: str, batch_size: int, input_size: tuple[int, int]) -> dict[str, object]:
-    """The first `batch_size` train samples of a dataset (read while incomplete too), with disparity maps."""
+def dataset_batch(root: str, batch_size: int, input_size: tuple[int, int], sgbm: bool = False) -> dict[str, object]:
+    """The first `batch_size` train samples of a dataset (read while incomplete too), with disparity maps.
+
+    `sgbm`: also SGBM's disparity of each pair (a network with `sgbm_evidence`; computed by the loader, untimed).
+    """
+    from simnav.config import SgbmConfig
     from simnav.training.sim_dataset import SimStereoDataset
 
-    data = SimStereoDataset(root, "train", allow_incomplete=True, input_size=input_size, load_depth=True)
+    data = SimStereoDataset(root, "train", allow_incomplete=True, input_size=input_size, load_depth=True,
+                            sgbm=SgbmConfig() if sgbm else None)
     return torch.utils.data.default_collate([data[i] for i in range(batch_size)])
 
 
@@ -90,10 +96,13 @@ def run(preset: str, data: str | None, batch_sizes: list[int], decoders: list[st
     rows: list[list[object]] = []
     if cfg.architecture == "lifted" and "frozen" in front_ends:
         raise SystemExit("the lifted architecture trains end to end; use --front-ends trained")
+    if cfg.sgbm_evidence and not data:
+        raise SystemExit(f"{preset} takes SGBM's disparity of real pairs; pass --data DIR")
     for front_end in front_ends:
         for decoder in decoders:
             for bs in batch_sizes:
-                batch = (dataset_batch(data, bs, (cfg.input_width_px, cfg.input_height_px)) if data else
+                batch = (dataset_batch(data, bs, (cfg.input_width_px, cfg.input_height_px), cfg.sgbm_evidence)
+                         if data else
                          synthetic_batch(bs, cfg.input_height_px, cfg.input_width_px))
                 times = measure(preset, batch, decoder, steps, training, frozen=front_end == "frozen")
                 med = statistics.median(times)

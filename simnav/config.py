@@ -293,9 +293,10 @@ class PerceptionConfig:
                             "classical pipeline; oracle: the renderer's true depth; or a plug-in")
     checkpoint: str | None = spec(None, doc="StereoVoxelNet checkpoint path (or a plug-in's, if it reads one); "
                                             "None = the shipped one")
-    model: str = spec("lifted", doc="StereoVoxelNet model preset (configs/models/NAME.yaml): the checkpoint must fit "
-                                    "it; with no checkpoint given, the preset's shipped one runs (sim: the paper's "
-                                    "architecture; lifted: simnav's geometric lifting)")
+    model: str = spec("lifted-sgbm", doc="StereoVoxelNet model preset (configs/models/NAME.yaml): the checkpoint "
+                                         "must fit it; with no checkpoint given, the preset's shipped one runs (sim: "
+                                         "the paper's architecture; lifted: simnav's geometric lifting; lifted-sgbm: "
+                                         "that network also given SGBM's points, which it runs inside its call)")
     threads: int = spec(2, ge=1, le=256, doc="threads of the backend (torch intra-op, OpenCV); a sweep with "
                         "several workers sets cores // workers unless its `set` or grid names this key")
     sgbm: SgbmConfig = field(default_factory=SgbmConfig)

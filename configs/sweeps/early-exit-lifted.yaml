@@ -1,4 +1,4 @@
-# The early-exit study with the lifted StereoVoxelNet (the default perception, its shipped checkpoint
+# The early-exit study with the lifted StereoVoxelNet (the default perception before lifted-sgbm; its checkpoint
 # simnav/weights/stereovoxelnet-lifted.pt) on the 20 BARN worlds of early-exit-study.yaml x 3 seeds, BARN protocol,
 # device latency (configs/devices/project-machine.yaml), every tick scored against the true depth:
 #   always-full  every level every tick

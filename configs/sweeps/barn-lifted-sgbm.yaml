@@ -1,0 +1,16 @@
+# Closed loop with the lifted network that also takes SGBM's points (configs/models/lifted-sgbm.yaml, the default
+# perception, its shipped checkpoint simnav/weights/stereovoxelnet-lifted-sgbm.pt) on the worlds of
+# barn-lifted.yaml, as that sweep runs the lifted network without them: one seed, BARN protocol, device latency
+# (the project-machine profile charges it as its lifted stage plus its SGBM call, simnav/trials/device.py), every
+# level every tick, every tick scored against the true depth.
+#   simnav sweep configs/sweeps/barn-lifted-sgbm.yaml --workers 2
+name: barn-lifted-sgbm
+configs: [../trials/barn.yaml]
+set: [trial.progress=false, early_exit.policy=always-full, trial.score_perception=true,
+      perception.backend=stereovoxelnet]
+grid:
+  perception.model: [lifted-sgbm]
+worlds: [barn:1, barn:14, barn:27, barn:40, barn:53, barn:65, barn:79, barn:92, barn:105, barn:118,
+         barn:131, barn:143, barn:157, barn:170, barn:183, barn:196, barn:209, barn:221, barn:235, barn:248,
+         office, warehouse, yard]
+seeds: [0]
