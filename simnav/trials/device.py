@@ -116,9 +116,7 @@ class DeviceProfile:
             ConfigError: the profile has none (the message names the profile's stages and the way out).
         """
         if name not in self.stages:
-            raise ConfigError(f"device profile {self.name!r} has no cost model for stage {name!r} (it models "
-                              f"{', '.join(sorted(self.stages))}); calibrate one with `simnav calibrate-device` "
-                              f"or use --set trial.latency=measured")
+            raise self._no_model(name)
         return self.stages[name]
 
     def tick_ms(self, perception_stage: str, step: AgentStep) -> float:
@@ -158,8 +156,13 @@ class DeviceProfile:
         for name in candidates:
             if name in self.stages:
                 return name
-        self.stage(candidates[0])
-        raise AssertionError("unreachable: stage() raises for a stage the profile lacks")
+        raise self._no_model(candidates[0])
+
+    def _no_model(self, name: str) -> ConfigError:
+        """The one-line error for a stage this profile has no model of, naming what it models and the way out."""
+        return ConfigError(f"device profile {self.name!r} has no cost model for stage {name!r} (it models "
+                           f"{', '.join(sorted(self.stages))}); calibrate one with `simnav calibrate-device` "
+                           f"or use --set trial.latency=measured")
 
     def to_json(self) -> dict[str, Any]:
         """The profile as a plain mapping, in the file format (`load_device_profile` reads it back)."""
