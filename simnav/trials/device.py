@@ -137,15 +137,14 @@ class DeviceProfile:
     def perception_ms(self, perception_stage: str, record: ComputeRecord) -> float:
         """Simulated time (ms) of one perception call of `perception_stage` that executed `record`'s work.
 
-        A network stage charges the SGBM run inside it (`record.pixel_disparities`) at the `sgbm` stage, unless
-        its own model already has a rate for pixel-disparities.
+        Pixel-disparities that the stage's own model has no rate for (the SGBM run inside a network with
+        `sgbm_evidence`) are charged at the `sgbm` stage.
         """
         model = self.stage(perception_stage)
-        work = perception_work(record)
-        if not perception_stage.startswith("stereovoxelnet/") or not record.pixel_disparities \
-                or "mega_pixel_disparities" in model.ms_per:
-            return model.ms(work)
-        return model.ms(work) + self.stage("sgbm").ms({"pixel_disparities": record.pixel_disparities})
+        ms = model.ms(perception_work(record))
+        if record.pixel_disparities and "mega_pixel_disparities" not in model.ms_per:
+            ms += self.stage("sgbm").ms({"pixel_disparities": record.pixel_disparities})
+        return ms
 
     def resolve(self, candidates: Sequence[str]) -> str:
         """The first of `candidates` (`perception_stages(cfg)`) that this profile models.
