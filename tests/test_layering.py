@@ -24,7 +24,8 @@ PACKAGE = ROOT / "simnav"
 #: Bottom first; a unit is a top-level module or package of simnav (`simnav/<unit>.py`, `simnav/<unit>/`).
 #: The foundation (the first entry) is the shared vocabulary: its modules may import each other.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("__init__", "types", "body", "config", "voxels", "io", "errors", "resources", "processes", "plugins"),
+    ("__init__", "types", "body", "config", "voxels", "io", "errors", "resources", "processes", "plugins",
+     "allocator"),
     ("sim", "perception", "mapping", "planning"),
     # The agents compose perception, mapping and planning; the trial loop and the env drive them through the
     # Agent protocol, so they sit between the parts and the trials.

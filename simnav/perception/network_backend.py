@@ -7,6 +7,7 @@ from pathlib import Path
 
 import torch
 
+from simnav.allocator import keep_freed_memory
 from simnav.config import PerceptionConfig, SgbmConfig, SimnavConfig
 from simnav.errors import ConfigError
 from simnav.perception.base import check_level
@@ -65,6 +66,7 @@ class StereoVoxelNetPerceiver:
             grid: the run's ROI.
             sgbm: the SGBM settings of a network with `sgbm_evidence` (None: the defaults).
         """
+        keep_freed_memory()  # the per-frame tensors are reused instead of page-faulted back (simnav.allocator)
         self.model = model.optimize_for_inference()
         self.grid = grid
         self.sgbm_cfg = sgbm or SgbmConfig()

@@ -2,7 +2,7 @@ import dataclasses
 
 import pytest
 import torch
-from svn_helpers import TINY_H, TINY_W, images, tiny_camera, tiny_lifted
+from svn_helpers import TINY_H, TINY_W, images, randomise_batchnorm, tiny_camera, tiny_lifted
 
 from simnav.perception.stereovoxelnet import (
     CheckpointError,
@@ -13,8 +13,10 @@ from simnav.perception.stereovoxelnet import (
 )
 from simnav.perception.stereovoxelnet.lifting import (
     PinholeRig,
+    bilinear_matrix,
     matching_features,
     normalized_coords,
+    sample_features,
     voxel_rays,
 )
 from simnav.types import CameraModel
@@ -51,12 +53,13 @@ def test_matching_score_peaks_exactly_at_the_voxels_at_the_known_disparity():
     rays = voxel_rays(centres, 0.1, rig, samples=5)
     assert rays.in_view.all()
     hw = (rig.height_px, rig.width_px)
-    lc = normalized_coords(rays.u_px, rays.v_px, 1, hw)[None]
-    rc = normalized_coords(rays.u_px[:, None] - rays.disparity_px, rays.v_px[:, None].expand(-1, 5), 1, hw)[None]
-    geometry = torch.zeros(1, 3, centres.shape[0])
+    lc = bilinear_matrix(normalized_coords(rays.u_px, rays.v_px, 1, hw), hw)
+    rc = bilinear_matrix(normalized_coords(rays.u_px[:, None] - rays.disparity_px, rays.v_px[:, None].expand(-1, 5),
+                                           1, hw).reshape(-1, 2), hw)
+    geometry = torch.zeros(centres.shape[0], 3)
     feats = matching_features(left, right, lc, rc, geometry, groups=4, left_channels=2)
     # Correlation channels are (group, sample); the centre sample (k = 2) of every group, summed over groups.
-    corr = feats[0, :20].reshape(4, 5, -1)
+    corr = feats[0, :, :20].t().reshape(4, 5, -1)
     centre_score = corr[:, 2].sum(0).reshape(len(us), len(vs), len(depths))
     best = centre_score.argmax(dim=-1)
     assert torch.all(depths[best].sub(z0).abs() < 1e-6)
@@ -64,6 +67,33 @@ def test_matching_score_peaks_exactly_at_the_voxels_at_the_known_disparity():
     at_z0 = (depths - z0).abs().argmin()
     samples = corr.sum(0).reshape(5, len(us), len(vs), len(depths))[..., at_z0]
     assert torch.all(samples.argmax(dim=0) == 2)
+
+
+def test_bilinear_matrix_samples_as_grid_sample_does_inside_at_the_border_and_outside():
+    gen = torch.Generator().manual_seed(3)
+    maps = torch.randn(2, 6, 9, 13, generator=gen)
+    # Points over the map and a margin around it: interior, border and fully outside taps.
+    coords = torch.rand(500, 2, generator=gen) * 2.6 - 1.3
+    coords[:4] = torch.tensor([[-1.0, -1.0], [1.0, 1.0], [0.0, 1.0 + 1.0 / 9], [2.0, 0.0]])
+    expected = torch.nn.functional.grid_sample(maps, coords[None, None].expand(2, 1, -1, 2), mode="bilinear",
+                                               padding_mode="zeros", align_corners=False)[:, :, 0]
+    got = sample_features(maps, bilinear_matrix(coords, (9, 13)))  # (M, B, C)
+    assert torch.allclose(got.permute(1, 2, 0), expected, atol=1e-5)
+    assert torch.all(got[3] == 0)  # a point beyond the map reads zero padding
+
+
+def test_optimize_for_inference_keeps_the_lifted_networks_outputs_and_macs():
+    torch.manual_seed(0)
+    model = build_model(tiny_lifted(sgbm_evidence=True, level3_half_lift=True)).eval()
+    randomise_batchnorm(model, seed=5)
+    left, right = images(2, seed=2)
+    disparity = torch.rand(2, TINY_H, TINY_W, generator=torch.Generator().manual_seed(1)) * 20.0
+    before = model.infer(left, right, disparity=disparity)
+    model.optimize_for_inference()
+    after = model.infer(left, right, disparity=disparity)
+    assert after.macs == before.macs
+    for a, b in zip(after.probabilities, before.probabilities, strict=True):
+        assert (a - b).abs().max().item() < 1e-5
 
 
 def test_voxel_rays_project_with_the_pinhole_model():

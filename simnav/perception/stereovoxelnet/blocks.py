@@ -148,29 +148,38 @@ class ChannelReduction(nn.Module):
         return self.layers(x)
 
 
+def _conv_then_bn(layer: nn.Module, following: nn.Module) -> bool:
+    """A Conv2d followed by a BatchNorm2d, or a Conv3d followed by a BatchNorm3d: foldable into one conv."""
+    return ((isinstance(layer, nn.Conv2d) and isinstance(following, nn.BatchNorm2d))
+            or (isinstance(layer, nn.Conv3d) and isinstance(following, nn.BatchNorm3d)))
+
+
 def fuse_conv_bn(module: nn.Module) -> nn.Module:
-    """Fold every Conv2d directly followed by a BatchNorm2d inside an nn.Sequential into one biased Conv2d.
+    """Fold every Conv2d (Conv3d) directly followed by a BatchNorm2d (BatchNorm3d) in an nn.Sequential into one conv.
 
     For inference only (eval-mode BN statistics are baked in; the module can no longer train). Works in place on
-    every nested Sequential and returns `module`. Numerically equal up to float rounding.
+    every nested module, Sequentials inside Sequentials included, and returns `module`. Numerically equal up to
+    float rounding.
     """
+    for name, child in module.named_children():
+        setattr(module, name, _fused(child))
+    return module
+
+
+def _fused(module: nn.Module) -> nn.Module:
+    """`module` with its conv + BN pairs folded: a Sequential is rebuilt (its own pairs too), others in place."""
     from torch.nn.utils.fusion import fuse_conv_bn_eval  # noqa: PLC0415 - inference-only utility
 
-    for name, child in module.named_children():
-        if isinstance(child, nn.Sequential):
-            layers = list(child)
-            fused: list[nn.Module] = []
-            i = 0
-            while i < len(layers):
-                layer = layers[i]
-                if (isinstance(layer, nn.Conv2d) and i + 1 < len(layers)
-                        and isinstance(layers[i + 1], nn.BatchNorm2d)):
-                    fused.append(fuse_conv_bn_eval(layer.eval(), layers[i + 1].eval()))
-                    i += 2
-                else:
-                    fused.append(fuse_conv_bn(layer))
-                    i += 1
-            setattr(module, name, nn.Sequential(*fused))
+    if not isinstance(module, nn.Sequential):
+        return fuse_conv_bn(module)
+    layers = [_fused(layer) for layer in module]
+    fused: list[nn.Module] = []
+    i = 0
+    while i < len(layers):
+        if i + 1 < len(layers) and _conv_then_bn(layers[i], layers[i + 1]):
+            fused.append(fuse_conv_bn_eval(layers[i].eval(), layers[i + 1].eval()))
+            i += 2
         else:
-            fuse_conv_bn(child)
-    return module
+            fused.append(layers[i])
+            i += 1
+    return nn.Sequential(*fused)

@@ -60,14 +60,18 @@ from simnav.perception.stereovoxelnet.evidence import (
 )
 from simnav.perception.stereovoxelnet.lifting import (
     GEOMETRY_CHANNELS,
+    bilinear_matrix,
+    bilinear_taps,
     geometry_channels,
     matching_features,
     normalized_coords,
+    taps_matrix,
     voxel_rays,
 )
 from simnav.perception.stereovoxelnet.macs import MacHooks, MacSink
 from simnav.perception.stereovoxelnet.model_config import StereoVoxelNetConfig, check_image_pair
 from simnav.perception.stereovoxelnet.output import NetworkOutput
+from simnav.perception.stereovoxelnet.slice_conv import SliceConv3d
 from simnav.perception.stereovoxelnet.sparse_conv import (
     SparseVoxels,
     children_sites,
@@ -174,8 +178,8 @@ def matching_volume(left: torch.Tensor, right: torch.Tensor, planes: int) -> tor
 
 
 def conv3_bn_relu(in_ch: int, out_ch: int) -> nn.Sequential:
-    """Dense 3x3x3 Conv3d (same size) + BN + ReLU."""
-    return nn.Sequential(nn.Conv3d(in_ch, out_ch, 3, padding=1, bias=False), nn.BatchNorm3d(out_ch),
+    """Dense 3x3x3 Conv3d (same size, computed slice by slice: `SliceConv3d`) + BN + ReLU."""
+    return nn.Sequential(SliceConv3d(in_ch, out_ch), nn.BatchNorm3d(out_ch),
                          nn.ReLU(inplace=True))
 
 
@@ -348,14 +352,20 @@ class LiftedStereoNet(nn.Module):
                 rays.disparity_px), stride, hw)
             geometry = geometry_channels(centres, rays.in_view, grid.y_min_m, grid.z_min_m, extent)
             if suffix == "3":
-                # The dense level keeps only the voxels in view: outside it there is nothing to match.
+                # The dense level keeps only the voxels in view: outside it there is nothing to match. Its points
+                # never change, so their bilinear taps are kept (the sparse levels' sites change every call).
                 index = rays.in_view.nonzero()[:, 0]
-                left, right, geometry = left[index], right[index], geometry[:, index]
+                left, right, geometry = left[index], right[index], geometry[index]
                 self.register_buffer("index3", index, persistent=False)
                 g = grid.level_size(level)
                 self.register_buffer("in_view3", rays.in_view.reshape(g, g, g), persistent=False)
-            self.register_buffer(f"left_coords{suffix}", left, persistent=False)
-            self.register_buffer(f"right_coords{suffix}", right, persistent=False)
+                for side, coords in (("left", left), ("right", right.reshape(-1, 2))):
+                    taps_index, taps_weight = bilinear_taps(coords, hw)
+                    self.register_buffer(f"{side}_taps_index3", taps_index, persistent=False)
+                    self.register_buffer(f"{side}_taps_weight3", taps_weight, persistent=False)
+            else:
+                self.register_buffer(f"left_coords{suffix}", left, persistent=False)
+                self.register_buffer(f"right_coords{suffix}", right, persistent=False)
             self.register_buffer(f"geometry{suffix}", geometry, persistent=False)
         if cfg.sgbm_evidence:
             # Pixels of a voxel face at its centre's depth: the evidence's coverage divides by them. 32^3: the voxels
@@ -382,11 +392,15 @@ class LiftedStereoNet(nn.Module):
         self.decoder.mode = mode
 
     def optimize_for_inference(self) -> LiftedStereoNet:
-        """Eval mode with the 2D BatchNorms folded into their convs (in place, one-way; load weights first)."""
+        """Eval mode with the BatchNorms of the 2D features and the dense 3D levels folded into their convs.
+
+        In place and one-way; load the weights first.
+        """
         self.eval()
         if not self.inference_optimized:
             self._mac_hooks.remove()
-            fuse_conv_bn(self.features)
+            for part in (self.features, self.level1, self.level2):
+                fuse_conv_bn(part)
             if self.config.channels_last:
                 self._weights_channels_last()
             self._mac_hooks = MacHooks(self)
@@ -452,11 +466,12 @@ class LiftedStereoNet(nn.Module):
         `counts3` (B, g3^3): SGBM points per 32^3 voxel, with `sgbm_evidence`.
         """
         b = left.shape[0]
-        n, k = self.right_coords3.shape[:2]
-        feats = matching_features(left, right, self.left_coords3.expand(b, n, 2),
-                                  self.right_coords3.expand(b, n, k, 2), self.geometry3.expand(b, -1, n),
+        n = self.index3.shape[0]
+        hw = left.shape[-2:]
+        feats = matching_features(left, right, taps_matrix(self.left_taps_index3, self.left_taps_weight3, hw),
+                                  taps_matrix(self.right_taps_index3, self.right_taps_weight3, hw), self.geometry3,
                                   self.config.lift_groups, LEFT_CHANNELS, sink)
-        emb = self.embed3(feats.transpose(1, 2).reshape(b * n, -1))
+        emb = self.embed3(feats.reshape(b * n, -1))
         if counts3 is not None:
             evidence = evidence_features(counts3[:, self.index3].reshape(-1), self.face_px3.repeat(b))
             emb = emb + self.sgbm_evidence3(evidence)
@@ -479,15 +494,16 @@ class LiftedStereoNet(nn.Module):
         flat = (sites[:, 1] * g + sites[:, 2]) * g + sites[:, 3]
         left_coords, right_coords = getattr(self, f"left_coords{suffix}"), getattr(self, f"right_coords{suffix}")
         geometry = getattr(self, f"geometry{suffix}")
+        hw = left.shape[-2:]
         parts = []
         # Sites come sorted by batch element (children of nonzero() parents), so each element is one slice.
         counts = torch.bincount(sites[:, 0], minlength=left.shape[0]).tolist()
         for bi, idx in enumerate(torch.split(flat, counts)):
             if idx.numel() == 0:
                 continue
-            parts.append(matching_features(left[bi:bi + 1], right[bi:bi + 1], left_coords[idx][None],
-                                           right_coords[idx][None], geometry[:, idx][None],
-                                           self.config.lift_groups, LEFT_CHANNELS, sink)[0].t())
+            parts.append(matching_features(left[bi:bi + 1], right[bi:bi + 1], bilinear_matrix(left_coords[idx], hw),
+                                           bilinear_matrix(right_coords[idx].reshape(-1, 2), hw), geometry[idx],
+                                           self.config.lift_groups, LEFT_CHANNELS, sink)[0])
         return torch.cat(parts) if parts else left.new_zeros(0, self.embed4.linear.in_features)
 
     def _decode(self, volume: torch.Tensor, half_left: torch.Tensor, half_right: torch.Tensor, max_level: int,

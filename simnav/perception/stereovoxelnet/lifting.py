@@ -18,10 +18,10 @@ the ROI (the 3D convolutions are translation invariant and cannot know how high 
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import torch
-import torch.nn.functional as F
 
 from simnav.perception.stereovoxelnet.macs import BILINEAR_MACS, MacSink
 
@@ -132,71 +132,125 @@ def normalized_coords(u_px: torch.Tensor, v_px: torch.Tensor, stride: int, featu
     return torch.stack((xn, yn), dim=-1)
 
 
-def sample_features(features: torch.Tensor, coords: torch.Tensor) -> torch.Tensor:
-    """Bilinear samples of a feature map (zero outside it).
+def bilinear_taps(coords: torch.Tensor, feature_hw: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
+    """`grid_sample`'s bilinear taps (align_corners=False, zero padding) of M points on an (h, w) map.
+
+    Args:
+        coords: (M, 2) `normalized_coords` (x then y).
+        feature_hw: (h, w) of the maps they will sample.
+
+    Returns:
+        index (M, 4) int64 flat pixel indices y * w + x of each point's four neighbours, and weight (M, 4) float32
+        their bilinear weights; a neighbour outside the map has weight 0 (and index 0).
+    """
+    h, w = feature_hw
+    x = ((coords[:, 0] + 1.0) * w - 1.0) / 2.0
+    y = ((coords[:, 1] + 1.0) * h - 1.0) / 2.0
+    x0, y0 = torch.floor(x), torch.floor(y)
+    fx, fy = x - x0, y - y0
+    index, weight = [], []
+    for dy, wy in ((0.0, 1.0 - fy), (1.0, fy)):
+        for dx, wx in ((0.0, 1.0 - fx), (1.0, fx)):
+            xi, yi = x0 + dx, y0 + dy
+            inside = (xi >= 0) & (xi <= w - 1) & (yi >= 0) & (yi <= h - 1)
+            index.append(torch.where(inside, yi * w + xi, torch.zeros_like(xi)).long())
+            weight.append(torch.where(inside, wx * wy, torch.zeros_like(wx)))
+    return torch.stack(index, 1), torch.stack(weight, 1)
+
+
+def taps_matrix(index: torch.Tensor, weight: torch.Tensor, feature_hw: tuple[int, int]) -> torch.Tensor:
+    """(M, 4) `bilinear_taps` -> the (M, h*w) sparse CSR sampling matrix, four entries a row.
+
+    Sampling fixed points (one camera and ROI: the coordinates never change) is then one sparse-dense product,
+    about 3x faster on these cores than `grid_sample`, which recomputes the taps and reads an NCHW map channel by
+    channel.
+    """
+    m = index.shape[0]
+    rows = torch.arange(0, 4 * m + 1, 4, dtype=torch.long, device=index.device)
+    with warnings.catch_warnings():
+        # torch flags CSR support as beta once per process; the product used here is the documented sparse @ dense.
+        warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta")
+        return torch.sparse_csr_tensor(rows, index.reshape(-1), weight.reshape(-1), (m, feature_hw[0] * feature_hw[1]),
+                                       check_invariants=False)
+
+
+def bilinear_matrix(coords: torch.Tensor, feature_hw: tuple[int, int]) -> torch.Tensor:
+    """(M, 2) `normalized_coords` -> (M, h*w) sparse CSR bilinear sampling matrix (`bilinear_taps`, `taps_matrix`)."""
+    return taps_matrix(*bilinear_taps(coords, feature_hw), feature_hw)
+
+
+def sample_features(features: torch.Tensor, matrix: torch.Tensor) -> torch.Tensor:
+    """Bilinear samples of B feature maps at the points of one `bilinear_matrix`.
 
     Args:
         features: (B, C, h, w).
-        coords: (B, M, 2) `normalized_coords`.
+        matrix: (M, h*w) `bilinear_matrix` of the points.
 
     Returns:
-        (B, C, M).
+        (M, B, C): the samples, zero outside the maps.
     """
-    # grid_sample reads an NCHW map faster than a channels_last one (about 1.4x on these cores).
-    out = F.grid_sample(features.contiguous(), coords[:, None], mode="bilinear", padding_mode="zeros",
-                        align_corners=False)
-    return out[:, :, 0]
+    b, c, h, w = features.shape
+    # Row-major (pixel, channel): the sparse product reads each tap's C channels as one contiguous run. A
+    # single channels_last map (the features' format) is that already, with no copy.
+    pixels = features.permute(2, 3, 0, 1).reshape(h * w, b * c).contiguous()
+    return (matrix @ pixels).view(-1, b, c)
 
 
 def group_correlation(left: torch.Tensor, right: torch.Tensor, groups: int) -> torch.Tensor:
     """Group-wise correlation (GwcNet): the mean product of left and right channels within each group.
 
     Args:
-        left: (B, C, N) left features at the voxels' pixels.
-        right: (B, C, N, K) right features at the K disparity-shifted pixels.
+        left: (N, B, C) left features at the voxels' pixels.
+        right: (N, K, B, C) right features at the K disparity-shifted pixels.
         groups: G, dividing C.
 
     Returns:
-        (B, G, K, N).
+        (B, N, G*K), channel g*K + k holding group g at depth sample k.
     """
-    b, c, n, k = right.shape
+    n, k, b, c = right.shape
     if c % groups:
         raise ValueError(f"{c} feature channels do not split into {groups} groups")
-    lg = left.reshape(b, groups, c // groups, n, 1)
-    rg = right.reshape(b, groups, c // groups, n, k)
-    return (lg * rg).mean(dim=2).permute(0, 1, 3, 2)
+    per_channel = (left[:, None] * right).view(n, k, b, groups, c // groups)
+    # The group sums as explicit adds of strided slices: a reduction over an innermost dimension of 4 runs about
+    # 2x slower on these cores.
+    corr = per_channel[..., 0]
+    for j in range(1, c // groups):
+        corr = corr + per_channel[..., j]
+    return (corr / (c // groups)).permute(2, 0, 3, 1).reshape(b, n, groups * k)
 
 
-def matching_features(left: torch.Tensor, right: torch.Tensor, left_coords: torch.Tensor,
-                      right_coords: torch.Tensor, geometry: torch.Tensor, groups: int, left_channels: int,
+def matching_features(left: torch.Tensor, right: torch.Tensor, left_matrix: torch.Tensor,
+                      right_matrix: torch.Tensor, geometry: torch.Tensor, groups: int, left_channels: int,
                       sink: MacSink | None = None) -> torch.Tensor:
-    """The lifted features of N voxels per batch element.
+    """The lifted features of N voxels, the same voxels in every batch element.
 
     Args:
         left: (B, C, h, w) left feature map.
         right: (B, C, h, w) right feature map.
-        left_coords: (B, N, 2) where each voxel centre is seen in the left map (`normalized_coords`).
-        right_coords: (B, N, K, 2) the disparity-shifted positions in the right map.
-        geometry: (B, 3, N) the geometry channels (field of view, scaled y, scaled z).
+        left_matrix: (N, h*w) `bilinear_matrix` of where each voxel centre is seen in the left map.
+        right_matrix: (N*K, h*w) `bilinear_matrix` of the K disparity-shifted positions of each voxel in the right
+            map, voxel-major (row n*K + k).
+        geometry: (N, 3) the geometry channels (field of view, scaled y, scaled z).
         groups: correlation groups G.
         left_channels: how many left-feature channels to pass on as appearance (the first ones).
         sink: counts the bilinear taps and the correlation products as MACs.
 
     Returns:
-        (B, G*K + left_channels + 3, N) features.
+        (B, N, G*K + left_channels + 3) features.
     """
-    b, n, k, _ = right_coords.shape
-    c = left.shape[1]
-    lf = sample_features(left, left_coords)
-    rf = sample_features(right, right_coords.reshape(b, n * k, 2)).reshape(b, c, n, k)
-    corr = group_correlation(lf, rf, groups).reshape(b, groups * k, n)
+    b, c = left.shape[:2]
+    n = left_matrix.shape[0]
+    k = right_matrix.shape[0] // max(n, 1)
+    lf = sample_features(left, left_matrix)
+    rf = sample_features(right, right_matrix).view(n, k, b, c)
+    corr = group_correlation(lf, rf, groups)
     if sink is not None:
         sink.add(b * n * c * (k + 1) * BILINEAR_MACS + b * n * c * k)
-    return torch.cat((corr, lf[:, :left_channels], geometry), dim=1)
+    return torch.cat((corr, lf[..., :left_channels].transpose(0, 1), geometry.expand(b, n, -1)), dim=2)
 
 
 def geometry_channels(centres_m: torch.Tensor, in_view: torch.Tensor, y_min_m: float, z_min_m: float,
                       extent_m: float) -> torch.Tensor:
-    """(3, N) field-of-view mask, (y - y_min) / extent and (z - z_min) / extent of N voxel centres."""
+    """(N, 3) field-of-view mask, (y - y_min) / extent and (z - z_min) / extent of N voxel centres."""
     return torch.stack((in_view.to(centres_m.dtype), (centres_m[:, 1] - y_min_m) / extent_m,
-                        (centres_m[:, 2] - z_min_m) / extent_m))
+                        (centres_m[:, 2] - z_min_m) / extent_m), dim=1)
