@@ -3,8 +3,10 @@
 For each backend (oracle, sgbm, and for each network preset of `--models` (default: the paper's `sim` and simnav's
 `lifted`) the dense and the sparse decoder) and each max level it
 renders frames along a drive through a world and times `Perceiver.infer`: median wall ms and the executed MACs.
-The network's ms are also given as a multiple of the SGBM pipeline's ms measured in the same run. Then the
-decoder alone, dense against sparse, and the peak resident memory of the process.
+Every backend runs on a frame before the next frame is taken, and the network's ms are also given as a multiple of
+the SGBM pipeline's: the median over frames of the two backends' ms on the same frame, measured back to back, so
+that the load of a shared host cancels. Then the decoder alone, dense against sparse, and the peak resident memory
+of the process.
 
 The network runs with the checkpoint `--checkpoint PRESET=PATH` gives it, else the shipped checkpoint when one
 exists (its weights decide the sparse decoder's occupancy, hence its cost), else with random weights (stated in
@@ -30,7 +32,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import machine, markdown_table, median_ms  # noqa: E402
+from common import load, machine, markdown_table  # noqa: E402
 
 from simnav.config import format_override, load_config  # noqa: E402
 from simnav.perception.network_backend import SHIPPED_CHECKPOINTS, StereoVoxelNetPerceiver, shipped_checkpoint  # noqa: E402
@@ -69,16 +71,24 @@ def network(preset: str, decoder: str, cfg, checkpoint: Path | None = None) -> t
     return StereoVoxelNetPerceiver(model, cfg.occupancy.grid(), cfg.perception.sgbm), weights
 
 
-def time_backend(perceiver, frames, level: int) -> tuple[float, float, list[float]]:
-    perceiver.infer(frames[0], level)  # warm-up: first calls allocate and pick kernels
-    times, macs, decoder_ms = [], [], []
+def time_round_robin(backends: dict, frames: list, level: int) -> dict[str, tuple[list, list, list]]:
+    """Per backend: wall ms, MACs and decoder ms of each frame, every backend run on a frame before the next frame.
+
+    Back-to-back runs on the same frame see the same host load, so a per-frame ratio of two backends cancels the
+    load drifts of a shared machine that a ratio of separately measured medians keeps.
+    """
+    for perceiver in backends.values():
+        perceiver.infer(frames[0], level)  # warm-up: first calls allocate and pick kernels
+    out: dict[str, tuple[list[float], list[float], list[float]]] = {name: ([], [], []) for name in backends}
     for frame in frames:
-        t0 = time.perf_counter()
-        _, record = perceiver.infer(frame, level)
-        times.append(time.perf_counter() - t0)
-        macs.append(record.macs)
-        decoder_ms.append(sum(v for k, v in record.stage_ms.items() if k.startswith("decoder")))
-    return median_ms(times), float(np.mean(macs)), decoder_ms
+        for name, perceiver in backends.items():
+            t0 = time.perf_counter()
+            _, record = perceiver.infer(frame, level)
+            times, macs, decoder_ms = out[name]
+            times.append((time.perf_counter() - t0) * 1e3)
+            macs.append(record.macs)
+            decoder_ms.append(sum(v for k, v in record.stage_ms.items() if k.startswith("decoder")))
+    return out
 
 
 def main() -> None:
@@ -108,19 +118,21 @@ def main() -> None:
         weights.append(f"{preset}: {what}")
 
     rows, decoder_rows = [], []
-    sgbm_ms = {}
-    for name, perceiver in backends.items():
-        for level in (1, 2, 3, 4):
-            ms, macs, decoder_ms = time_backend(perceiver, frames, level)
-            if name == "sgbm":
-                sgbm_ms[level] = ms
-            ratio = f"{ms / sgbm_ms[level]:.2f}x" if name.startswith("stereo") else ""
-            rows.append((name, level, f"{ms:.1f}", f"{macs / 1e9:.3f}", ratio))
+    for level in (1, 2, 3, 4):
+        measured = time_round_robin(backends, frames, level)
+        sgbm_times = measured["sgbm"][0]
+        for name, (times, macs, decoder_ms) in measured.items():
+            ratio = ""
             if name.startswith("stereo"):
+                ratio = f"{statistics.median(t / s for t, s in zip(times, sgbm_times, strict=True)):.2f}x"
                 decoder_rows.append((name, level, f"{statistics.median(decoder_ms):.2f}"))
+            rows.append((name, level, f"{statistics.median(times):.1f}", f"{np.mean(macs) / 1e9:.3f}", ratio))
+    order = list(backends)
+    rows.sort(key=lambda row: (order.index(row[0]), row[1]))
+    decoder_rows.sort(key=lambda row: (order.index(row[0]), row[1]))
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
-    print(f"machine: {machine()}")
+    print(f"machine: {machine()}; {load()}")
     print(f"camera {cfg.camera.width_px}x{cfg.camera.height_px}, ROI {grid.n_voxels}^3 x {grid.voxel_size_m} m, "
           f"world {args.world}, {n} frames per row; torch threads {torch.get_num_threads()}; network weights: "
           f"{'; '.join(weights)}\n")

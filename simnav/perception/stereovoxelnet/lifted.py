@@ -32,8 +32,11 @@ Why these choices (each measured or forced by these cores):
   the ray through its centre, so a surface inside the voxel peaks at one of them; no plane rounding.
 - The coarse levels pool the 32^3 lifting (a coarse voxel is occupied iff one of its 32^3 children is), so an
   obstacle inside a 0.8 m voxel is seen wherever it lies, not only at the voxel centre.
-- 3D convolutions run densely only at 8^3 and 16^3; 32^3 and 64^3 run on active sites (gather-GEMM,
-  simnav.perception.stereovoxelnet.sparse_conv).
+- 3D convolutions run densely only at 8^3 and 16^3, each as one Conv2d over the grid's z slices (PyTorch's batch-1
+  Conv3d is 4-5x slower; simnav.perception.stereovoxelnet.slice_conv); 32^3 and 64^3 run on active sites
+  (gather-GEMM, simnav.perception.stereovoxelnet.sparse_conv).
+- The 32^3 lifting samples the same points every frame: their bilinear taps are kept as a sparse matrix, one
+  sparse-dense product per map (simnav.perception.stereovoxelnet.lifting.taps_matrix).
 
 Grids are indexed [b, ix, iy, iz] in the left camera optical frame (simnav.voxels); frames and units of the
 lifting are in simnav.perception.stereovoxelnet.lifting.
