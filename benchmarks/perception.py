@@ -5,8 +5,8 @@ For each backend (oracle, sgbm, and for each network preset of `--models` (defau
 renders frames along a drive through a world and times `Perceiver.infer`: median wall ms and the executed MACs.
 Every backend runs on a frame before the next frame is taken, and the network's ms are also given as a multiple of
 the SGBM pipeline's: the median over frames of the two backends' ms on the same frame, measured back to back, so
-that the load of a shared host cancels. Then the decoder alone, dense against sparse, and the peak resident memory
-of the process.
+that the load of a shared host cancels. Then the decoder alone, dense against sparse, the median ms of each stage
+of the sparse networks at full depth, and the peak resident memory of the process.
 
 The network runs with the checkpoint `--checkpoint PRESET=PATH` gives it, else the shipped checkpoint when one
 exists (its weights decide the sparse decoder's occupancy, hence its cost), else with random weights (stated in
@@ -72,7 +72,7 @@ def network(preset: str, decoder: str, cfg, checkpoint: Path | None = None) -> t
 
 
 def time_round_robin(backends: dict, frames: list, level: int) -> dict[str, tuple[list, list, list]]:
-    """Per backend: wall ms, MACs and decoder ms of each frame, every backend run on a frame before the next frame.
+    """Per backend: wall ms, MACs and stage ms of each frame, every backend run on a frame before the next frame.
 
     Back-to-back runs on the same frame see the same host load, so a per-frame ratio of two backends cancels the
     load drifts of a shared machine that a ratio of separately measured medians keeps.
@@ -84,10 +84,10 @@ def time_round_robin(backends: dict, frames: list, level: int) -> dict[str, tupl
         for name, perceiver in backends.items():
             t0 = time.perf_counter()
             _, record = perceiver.infer(frame, level)
-            times, macs, decoder_ms = out[name]
+            times, macs, stages = out[name]
             times.append((time.perf_counter() - t0) * 1e3)
             macs.append(record.macs)
-            decoder_ms.append(sum(v for k, v in record.stage_ms.items() if k.startswith("decoder")))
+            stages.append(dict(record.stage_ms))
     return out
 
 
@@ -117,15 +117,18 @@ def main() -> None:
             backends[f"stereovoxelnet {preset} ({decoder})"] = perceiver
         weights.append(f"{preset}: {what}")
 
-    rows, decoder_rows = [], []
+    rows, decoder_rows, stage_rows = [], [], []
     for level in (1, 2, 3, 4):
         measured = time_round_robin(backends, frames, level)
         sgbm_times = measured["sgbm"][0]
-        for name, (times, macs, decoder_ms) in measured.items():
+        for name, (times, macs, stages) in measured.items():
             ratio = ""
             if name.startswith("stereo"):
                 ratio = f"{statistics.median(t / s for t, s in zip(times, sgbm_times, strict=True)):.2f}x"
+                decoder_ms = [sum(v for k, v in st.items() if k.startswith("decoder")) for st in stages]
                 decoder_rows.append((name, level, f"{statistics.median(decoder_ms):.2f}"))
+                if level == 4 and name.endswith("(sparse)"):
+                    stage_rows.append((name, {k: statistics.median(st[k] for st in stages) for k in stages[0]}))
             rows.append((name, level, f"{statistics.median(times):.1f}", f"{np.mean(macs) / 1e9:.3f}", ratio))
     order = list(backends)
     rows.sort(key=lambda row: (order.index(row[0]), row[1]))
@@ -139,6 +142,11 @@ def main() -> None:
     print(markdown_table(("backend", "max level", "median ms", "GMACs", "network / SGBM ms"), rows))
     print()
     print(markdown_table(("decoder", "max level", "decoder median ms"), decoder_rows))
+    # Columns: the stages of every network (`ComputeRecord.stage_ms`) as first met, blank where a network has none.
+    columns = list(dict.fromkeys(k for _, medians in stage_rows for k in medians))
+    print("\nWhere the sparse networks' time goes at full depth, median ms per stage:\n")
+    print(markdown_table(("network", *columns), [(name, *(f"{medians[k]:.1f}" if k in medians else ""
+                                                            for k in columns)) for name, medians in stage_rows]))
     print(f"\npeak resident memory of this process: {peak_mb:.0f} MB")
 
 
