@@ -1,11 +1,11 @@
-"""Keep freed memory in the process for reuse: glibc's defaults cost the network a fifth of its time per frame.
+"""Keep freed memory in the process for reuse, so per-frame tensors are not page-faulted back in every frame.
 
 The network allocates and frees the same few-MB tensors every frame (its feature maps, the lifted volume). With
 glibc's default, adaptive thresholds some of them are handed back to the OS on free (munmap, or a trim of the
-heap top) and page-faulted back in on the next frame: on the project machine the lifted network with SGBM's
-evidence took about 100 ms a frame that way and 82 ms with the thresholds below (`benchmarks/perception.py`;
-the same effect as running with MALLOC_MMAP_THRESHOLD_ and MALLOC_TRIM_THRESHOLD_ set). The price is that the
-process keeps its peak heap: freed memory is reused, not returned.
+heap top) and page-faulted back in on the next frame, which showed as a slower features stage on the project
+machine (`benchmarks/perception.py`, the stage table; the same effect as running with MALLOC_MMAP_THRESHOLD_ and
+MALLOC_TRIM_THRESHOLD_ set). The price is that the process keeps its peak heap: freed memory is reused, not
+returned.
 
 Only glibc has `mallopt`; elsewhere this does nothing.
 """

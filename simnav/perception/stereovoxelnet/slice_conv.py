@@ -1,14 +1,14 @@
-"""A same-size 3x3x3 Conv3d computed as one Conv2d over the grid's z slices: the same function, 4-5x faster.
+"""A same-size 3x3x3 Conv3d computed as one Conv2d over the grid's z slices: the same function, faster.
 
-PyTorch runs a batch-1 Conv3d with few channels on its slow im2col path (about 8.6 ms for 32 -> 16 channels on a
-16^3 grid on two cores); the lifted network's dense levels (8^3, 16^3) are such layers. A 3x3x3 kernel is three
-3x3 kernels, one per z offset: stack them as 3 * C_out output channels of a single Conv2d over every (x, y) slice,
-then add each slice's three partial outputs into the z neighbours they belong to:
+PyTorch runs a batch-1 Conv3d with few channels on its slow im2col path; the lifted network's dense levels (8^3,
+16^3) are such layers (docs/results/lifted-network.md: the decoder_l2 stage before and after). A 3x3x3 kernel is
+three 3x3 kernels, one per z offset: stack them as 3 * C_out output channels of a single Conv2d over every (x, y)
+slice, then add each slice's three partial outputs into the z neighbours they belong to:
 
     out[..., z] = P_0[..., z - 1] + P_1[..., z] + P_2[..., z + 1],   P_k = conv2d(slice, weight[..., k])
 
-(zero beyond the grid: the Conv3d's padding 1). 1.6 ms for the layer above, equal to float rounding. The module is
-a `nn.Conv3d`, so checkpoints, BN folding and the MAC counter see the layer they always saw.
+(zero beyond the grid: the Conv3d's padding 1), equal to float rounding. The module is a `nn.Conv3d`, so
+checkpoints, BN folding and the MAC counter see the layer they always saw.
 
 Shapes: (B, C_in, X, Y, Z) -> (B, C_out, X, Y, Z), indexed [b, c, ix, iy, iz] as every grid in simnav.voxels.
 """
