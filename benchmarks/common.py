@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import statistics
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -39,11 +38,6 @@ def load() -> str:
     except OSError:
         return "load average unavailable"
     return f"load average {one:.2f} / {five:.2f} / {fifteen:.2f} (1 / 5 / 15 min) on {os.cpu_count()} CPUs"
-
-
-def median_ms(samples_s: Sequence[float]) -> float:
-    """Median of timings given in seconds, in milliseconds."""
-    return statistics.median(samples_s) * 1e3
 
 
 def markdown_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:

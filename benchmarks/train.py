@@ -23,7 +23,9 @@ from __future__ import annotations
 import argparse
 import logging
 import statistics
+import sys
 import time
+from typing import NoReturn
 
 import torch
 from common import machine, markdown_table
@@ -89,15 +91,21 @@ def measure(preset: str, batch: dict[str, object], decoder: str, steps: int, tra
     return times
 
 
+def bad_input(message: str) -> NoReturn:
+    """One line on stderr and exit code 2, as the CLI answers bad input."""
+    print(f"error: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
 def run(preset: str, data: str | None, batch_sizes: list[int], decoders: list[str], steps: int,
         training: TrainingConfig, front_ends: list[str]) -> list[list[object]]:
     """One table row per (front end, decoder, batch size)."""
     cfg = load_model_config(preset)
     rows: list[list[object]] = []
     if cfg.architecture == "lifted" and "frozen" in front_ends:
-        raise SystemExit("the lifted architecture trains end to end; use --front-ends trained")
+        bad_input("the lifted architecture trains end to end; use --front-ends trained")
     if cfg.sgbm_evidence and not data:
-        raise SystemExit(f"{preset} takes SGBM's disparity of real pairs; pass --data DIR")
+        bad_input(f"{preset} takes SGBM's disparity of real pairs; pass --data DIR")
     for front_end in front_ends:
         for decoder in decoders:
             for bs in batch_sizes:
