@@ -31,7 +31,7 @@ import torch
 from common import machine, markdown_table
 from network import box_scene_masks
 
-from simnav.perception.stereovoxelnet import build_model, load_model_config
+from simnav.perception.stereovoxelnet import StereoVoxelNetConfig, build_model, load_model_config
 from simnav.training import TrainingConfig, load_training_config, train_step
 from simnav.training.trainer import loss_options
 from simnav.training.volume_cache import front_end_parameters
@@ -49,16 +49,16 @@ def synthetic_batch(batch_size: int, height: int, width: int, seed: int = 0) -> 
             "voxel_grid": [torch.cat([g[level] for g in grids]).float() for level in range(4)]}
 
 
-def dataset_batch(root: str, batch_size: int, input_size: tuple[int, int], sgbm: bool = False) -> dict[str, object]:
+def dataset_batch(root: str, batch_size: int, cfg: StereoVoxelNetConfig) -> dict[str, object]:
     """The first `batch_size` train samples of a dataset (read while incomplete too), with disparity maps.
 
-    `sgbm`: also SGBM's disparity of each pair (a network with `sgbm_evidence`; computed by the loader, untimed).
+    A network with `sgbm_evidence` also gets SGBM's disparity of each pair (computed by the loader, untimed).
     """
-    from simnav.config import SgbmConfig
+    from simnav.perception.stereovoxelnet.evidence_matcher import EvidenceMatcher
     from simnav.training.sim_dataset import SimStereoDataset
 
-    data = SimStereoDataset(root, "train", allow_incomplete=True, input_size=input_size, load_depth=True,
-                            sgbm=SgbmConfig() if sgbm else None)
+    data = SimStereoDataset(root, "train", allow_incomplete=True, input_size=(cfg.input_width_px, cfg.input_height_px),
+                            load_depth=True, evidence=EvidenceMatcher(cfg) if cfg.sgbm_evidence else None)
     return torch.utils.data.default_collate([data[i] for i in range(batch_size)])
 
 
@@ -109,8 +109,7 @@ def run(preset: str, data: str | None, batch_sizes: list[int], decoders: list[st
     for front_end in front_ends:
         for decoder in decoders:
             for bs in batch_sizes:
-                batch = (dataset_batch(data, bs, (cfg.input_width_px, cfg.input_height_px), cfg.sgbm_evidence)
-                         if data else
+                batch = (dataset_batch(data, bs, cfg) if data else
                          synthetic_batch(bs, cfg.input_height_px, cfg.input_width_px))
                 times = measure(preset, batch, decoder, steps, training, frozen=front_end == "frozen")
                 med = statistics.median(times)

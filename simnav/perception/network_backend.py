@@ -11,7 +11,6 @@ from simnav.allocator import keep_freed_memory
 from simnav.config import PerceptionConfig, SgbmConfig, SimnavConfig
 from simnav.errors import ConfigError
 from simnav.perception.base import check_level
-from simnav.perception.sgbm import make_matcher, pair_disparity
 from simnav.perception.stereovoxelnet import (
     CheckpointError,
     StereoVoxelNetConfig,
@@ -20,7 +19,8 @@ from simnav.perception.stereovoxelnet import (
     load_model_config,
     prepare_images,
 )
-from simnav.perception.stereovoxelnet.network import Network, fit_to_input
+from simnav.perception.stereovoxelnet.evidence_matcher import EvidenceMatcher
+from simnav.perception.stereovoxelnet.network import Network
 from simnav.resources import weights_dir
 from simnav.types import CameraModel, ComputeRecord, StereoFrame
 from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec
@@ -69,8 +69,7 @@ class StereoVoxelNetPerceiver:
         keep_freed_memory()  # the per-frame tensors are reused instead of page-faulted back (simnav.allocator)
         self.model = model.optimize_for_inference()
         self.grid = grid
-        self.sgbm_cfg = sgbm or SgbmConfig()
-        self._matcher = make_matcher(self.sgbm_cfg) if model.config.sgbm_evidence else None
+        self._evidence = EvidenceMatcher(model.config, sgbm) if model.config.sgbm_evidence else None
 
     @classmethod
     def from_config(cls, cfg: SimnavConfig) -> StereoVoxelNetPerceiver:
@@ -104,15 +103,12 @@ class StereoVoxelNetPerceiver:
         left, right = prepare_images(frame.left_rgb, config), prepare_images(frame.right_rgb, config)
         prep_ms = (time.perf_counter() - t0) * 1e3
         disparity, sgbm_ms, pixel_disparities = None, {}, 0
-        if self._matcher is not None:
-            # SGBM on the images the network sees (the input size), so its disparities are in input px.
+        if self._evidence is not None:
+            # SGBM on the images the network sees (area-averaged by its sgbm_downsample).
             t0 = time.perf_counter()
-            size = (config.input_width_px, config.input_height_px)
-            d = pair_disparity(fit_to_input(frame.left_rgb, size), fit_to_input(frame.right_rgb, size),
-                               self._matcher, self.sgbm_cfg)
-            disparity = torch.from_numpy(d)[None]
+            disparity = torch.from_numpy(self._evidence(frame.left_rgb, frame.right_rgb))[None]
             sgbm_ms = {"sgbm": (time.perf_counter() - t0) * 1e3}
-            pixel_disparities = d.size * self.sgbm_cfg.num_disparities
+            pixel_disparities = self._evidence.pixel_disparities
         out = self.model.infer(left, right, max_level, disparity=disparity) if disparity is not None else \
             self.model.infer(left, right, max_level)
         probabilities = tuple(p[0].numpy() for p in out.probabilities)

@@ -18,10 +18,11 @@ import numpy as np
 import torch
 from torch.utils.data import ConcatDataset, DataLoader, Dataset, Sampler
 
-from simnav.config import SgbmConfig, renderer_parity, renderers_agree
+from simnav.config import renderer_parity, renderers_agree
 from simnav.data.layout import CALIB, DATASET_INFO, DatasetError
 from simnav.errors import ConfigError
 from simnav.perception.stereovoxelnet import StereoVoxelNetConfig, input_scale
+from simnav.perception.stereovoxelnet.evidence_matcher import EvidenceMatcher
 from simnav.training.sim_dataset import SimStereoDataset, calib_renderer
 from simnav.types import CameraModel
 from simnav.voxels import VoxelGridSpec
@@ -78,18 +79,18 @@ def check_dataset_fits(root: Path, calib: dict[str, Any], model: StereoVoxelNetC
 
 def open_split(root: Path | str, split: str, on_error: str, allow_incomplete: bool,
                input_size: tuple[int, int] | None = None, load_depth: bool = False,
-               sgbm: SgbmConfig | None = None) -> SimStereoDataset | None:
+               evidence: EvidenceMatcher | None = None) -> SimStereoDataset | None:
     """One split of a dataset, or None when that split holds no samples.
 
     `input_size` (width, height) px: images are area-averaged down to the network input; `load_depth`: items
-    also hold "disparity" and "depth"; `sgbm`: items also hold "sgbm_disparity" (see SimStereoDataset).
+    also hold "disparity" and "depth"; `evidence`: items also hold "sgbm_disparity" (see SimStereoDataset).
 
     Raises:
         DatasetError: not a dataset, incomplete (unless allowed), unreadable calib.
     """
     try:
         return SimStereoDataset(root, split=split, on_error=on_error, allow_incomplete=allow_incomplete,
-                                input_size=input_size, load_depth=load_depth, sgbm=sgbm)
+                                input_size=input_size, load_depth=load_depth, evidence=evidence)
     except DatasetError as exc:
         if "holds no samples" in str(exc):
             return None

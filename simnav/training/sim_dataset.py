@@ -19,12 +19,11 @@ import logging
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from simnav.config import SgbmConfig, renderer_parity
+from simnav.config import renderer_parity
 from simnav.data.layout import (
     CALIB,
     DEPTH_SCALE_PER_M,
@@ -39,7 +38,7 @@ from simnav.data.layout import (
     sample_paths,
     sha256_file,
 )
-from simnav.perception.sgbm import make_matcher, pair_disparity
+from simnav.perception.stereovoxelnet.evidence_matcher import EvidenceMatcher
 from simnav.perception.stereovoxelnet.network import fit_to_input, normalize_images
 
 log = logging.getLogger(__name__)
@@ -71,7 +70,7 @@ class SimStereoDataset(Dataset):
 
     def __init__(self, root: Path | str, split: str = "train", on_error: str = "raise", load_depth: bool = False,
                  allow_incomplete: bool = False, input_size: tuple[int, int] | None = None,
-                 sgbm: SgbmConfig | None = None) -> None:
+                 evidence: EvidenceMatcher | None = None) -> None:
         """Open a dataset folder.
 
         Args:
@@ -84,8 +83,9 @@ class SimStereoDataset(Dataset):
                 lists are not written yet.
             input_size: (width, height) px of the network input; images are area-averaged down to it (a
                 whole-number fraction of the stored size, see `stereovoxelnet.input_scale`). None: as stored.
-            sgbm: also return "sgbm_disparity", (H, W) float32 SGBM disparity of the (fitted) left image in px,
-                negative where invalid: the input of a network with `sgbm_evidence`. None: not computed.
+            evidence: also return "sgbm_disparity", the (H/k, W/k) float32 SGBM disparity (px) a network with
+                `sgbm_evidence` takes (simnav.perception.stereovoxelnet.evidence_matcher), negative where
+                invalid. None: not computed.
 
         Raises:
             DatasetError: not a dataset, incomplete (unless allowed), unknown split, empty split.
@@ -99,8 +99,7 @@ class SimStereoDataset(Dataset):
         self.on_error = on_error
         self.load_depth = load_depth
         self.input_size = input_size
-        self.sgbm = sgbm
-        self._matcher: cv2.StereoSGBM | None = None  # made on first use in each process (it does not pickle)
+        self.evidence = evidence
         info = read_dataset_info(self.root)
         try:
             self.calib: dict[str, Any] = json.loads((self.root / CALIB).read_text())
@@ -130,11 +129,6 @@ class SimStereoDataset(Dataset):
     def __len__(self) -> int:
         return len(self.ids)
 
-    def __getstate__(self) -> dict[str, Any]:
-        state = dict(self.__dict__)
-        state["_matcher"] = None  # DataLoader workers get a copy; each makes its own matcher
-        return state
-
     def load(self, sid: str) -> dict[str, Any]:
         """Read one sample by id (no skipping).
 
@@ -156,10 +150,8 @@ class SimStereoDataset(Dataset):
             "right": normalize_images(right)[0],
             "voxel_grid": [torch.from_numpy(g.astype(np.float32)) for g in grids],
         }
-        if self.sgbm is not None:
-            if self._matcher is None:
-                self._matcher = make_matcher(self.sgbm)
-            item["sgbm_disparity"] = torch.from_numpy(pair_disparity(left, right, self._matcher, self.sgbm))
+        if self.evidence is not None:
+            item["sgbm_disparity"] = torch.from_numpy(self.evidence(left, right))
         if self.load_depth:
             item["disparity"] = torch.from_numpy(read_png(paths["disparity"], "u16").astype(np.float32)
                                                  / DISPARITY_SCALE)

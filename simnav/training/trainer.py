@@ -52,6 +52,7 @@ from simnav.perception.stereovoxelnet import (
     build_model,
     load_model_config,
 )
+from simnav.perception.stereovoxelnet.evidence_matcher import EvidenceMatcher
 from simnav.training.config import TrainingConfig, config_from_dict
 from simnav.training.data import (
     EpochBatchSampler,
@@ -449,16 +450,16 @@ def train(data_dir: Path | str | Sequence[Path | str], model_preset: str, out_di
                           f"{out / 'checkpoints' / 'last.pt'} or choose another --out folder")
     input_size = (model_cfg.input_width_px, model_cfg.input_height_px)
     # A network with SGBM evidence takes SGBM's disparity of each pair, with the settings trials run it with.
-    sgbm = SgbmConfig() if model_cfg.sgbm_evidence else None
+    evidence = EvidenceMatcher(model_cfg, SgbmConfig()) if model_cfg.sgbm_evidence else None
     train_parts, val_parts = [], []
     for root in roots:
         part = open_split(root, "train", cfg.on_error, cfg.allow_incomplete, input_size,
-                          load_depth=cfg.plane_loss_weight > 0, sgbm=sgbm)
+                          load_depth=cfg.plane_loss_weight > 0, evidence=evidence)
         if part is None:
             raise ConfigError(f"dataset {root}: the train split holds no samples")
         check_dataset_fits(root, part.calib, model_cfg, model_preset)
         train_parts.append(part)
-        val_part = open_split(root, cfg.val_split, cfg.on_error, cfg.allow_incomplete, input_size, sgbm=sgbm)
+        val_part = open_split(root, cfg.val_split, cfg.on_error, cfg.allow_incomplete, input_size, evidence=evidence)
         if val_part is not None:
             val_parts.append(val_part)
         elif len(roots) > 1:

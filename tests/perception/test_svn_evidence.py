@@ -1,5 +1,6 @@
 """SGBM evidence in the lifted network: points binned per voxel, and a branch that grows from weights without it."""
 
+import numpy as np
 import pytest
 import torch
 from svn_helpers import TINY_H, TINY_W, images, tiny_camera, tiny_lifted
@@ -12,6 +13,7 @@ from simnav.perception.stereovoxelnet.evidence import (
     point_counts,
     pooled_counts,
 )
+from simnav.perception.stereovoxelnet.evidence_matcher import EvidenceMatcher
 from simnav.perception.stereovoxelnet.macs import MacSink
 
 
@@ -91,3 +93,52 @@ def test_the_disparity_map_is_required_exactly_when_the_network_uses_it():
         without.infer(left, right, disparity=torch.zeros(1, TINY_H, TINY_W))
     with pytest.raises(ValueError, match="disparity map of 128x160 px"):
         with_evidence.infer(left, right, disparity=torch.zeros(1, TINY_H // 2, TINY_W))
+
+
+def textured_pair(shift_px: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """A uint8 (TINY_H, TINY_W, 3) pair of a fronto-parallel textured plane at `shift_px` disparity (input px).
+
+    The texture has 4 px blobs, so it survives a 2x2 average.
+    """
+    rng = np.random.default_rng(seed)
+    blobs = rng.integers(0, 256, (TINY_H // 4, TINY_W // 4 + shift_px), dtype=np.uint8)
+    texture = np.repeat(np.repeat(blobs, 4, axis=0), 4, axis=1)
+    left = texture[:, :TINY_W]
+    right = texture[:, shift_px:shift_px + TINY_W]  # the plane's point at left u is at right u - shift
+    return (np.ascontiguousarray(np.stack([left] * 3, axis=-1)), np.ascontiguousarray(np.stack([right] * 3, axis=-1)))
+
+
+def test_sgbm_on_the_half_size_pair_puts_the_points_where_the_input_size_pair_does():
+    shift = 6  # 6 px at fx 67 px, b 0.12 m: z = 1.34 m, inside slab 13 (1.3-1.4 m)
+    left, right = textured_pair(shift)
+    profiles = {}
+    for k in (1, 2):
+        cfg = tiny_lifted(sgbm_evidence=True, sgbm_downsample=k)
+        matcher = EvidenceMatcher(cfg)
+        disparity = matcher(left, right)
+        rig = cfg.sgbm_rig()
+        assert disparity.shape == (TINY_H // k, TINY_W // k)
+        assert matcher.sgbm.num_disparities == 64 // k
+        g = cfg.grid().n_voxels
+        counts = point_counts(torch.from_numpy(disparity)[None], rig, cfg.grid()).view(g, g, g)
+        profiles[k] = counts
+        assert counts.sum(dim=(0, 1))[13] >= 0.9 * counts.sum()
+    # A quarter of the pixels, the same voxels: the columns (x) and rows (y) of the plane's points agree.
+    assert 0.15 < float(profiles[2].sum() / profiles[1].sum()) < 0.35
+    for dims in ((1, 2), (0, 2)):
+        full, half = profiles[1].sum(dim=dims), profiles[2].sum(dim=dims)
+        mean = [float((p * torch.arange(len(p))).sum() / p.sum()) for p in (full, half)]
+        assert abs(mean[0] - mean[1]) < 0.5
+    # The network takes the half-size map and refuses the input-size one.
+    net = build_model(tiny_lifted(sgbm_evidence=True, sgbm_downsample=2)).eval()
+    l_in, r_in = images(1)
+    net.infer(l_in, r_in, disparity=torch.from_numpy(EvidenceMatcher(net.config)(left, right))[None])
+    with pytest.raises(ValueError, match="disparity map of 64x80 px"):
+        net.infer(l_in, r_in, disparity=torch.zeros(1, TINY_H, TINY_W))
+
+
+def test_sgbm_downsample_needs_the_evidence_and_a_whole_number_fraction_of_the_input():
+    with pytest.raises(ValueError, match="set sgbm_evidence: true"):
+        tiny_lifted(sgbm_downsample=2)
+    with pytest.raises(ValueError, match="must divide the input size"):
+        tiny_lifted(sgbm_evidence=True, sgbm_downsample=3)

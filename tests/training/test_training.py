@@ -14,6 +14,7 @@ from simnav.config import SgbmConfig, SimnavConfig, load_config
 from simnav.data import DatasetError, generate_dataset
 from simnav.errors import ConfigError
 from simnav.perception.stereovoxelnet import CheckpointError, build_model, load_checkpoint, load_model_config
+from simnav.perception.stereovoxelnet.evidence_matcher import EvidenceMatcher
 from simnav.resources import configs_dir
 from simnav.training import (
     TrainingConfig,
@@ -274,12 +275,15 @@ def test_cli_names_missing_initial_weights(dataset: Path, tmp_path: Path, capsys
 
 
 def test_a_network_with_sgbm_evidence_trains_on_sgbm_disparities_of_the_pairs(dataset: Path, tmp_path: Path) -> None:
-    # The lifted-sgbm preset at the tiny dataset's 160x128 camera.
+    # The lifted-sgbm preset at the tiny dataset's 160x128 camera, its SGBM run on the pair averaged 2x2.
     tiny_rig = ["input_height_px=128", "input_width_px=160", "fx_px=67.0"]
-    item = SimStereoDataset(dataset, "train", sgbm=SgbmConfig())[0]
-    assert item["sgbm_disparity"].shape == (128, 160) and (item["sgbm_disparity"] > 0).any()
+    for k, shape in ((1, (128, 160)), (2, (64, 80))):
+        cfg = dataclasses.replace(load_model_config("lifted-sgbm"), input_height_px=128, input_width_px=160,
+                                  fx_px=67.0, sgbm_downsample=k)
+        item = SimStereoDataset(dataset, "train", evidence=EvidenceMatcher(cfg, SgbmConfig()))[0]
+        assert item["sgbm_disparity"].shape == shape and (item["sgbm_disparity"] > 0).any()
     result = train(dataset, "lifted-sgbm", tmp_path / "run", fast_config(max_steps=2, plane_loss_weight=0.0),
-                   model_overrides=tiny_rig)
+                   model_overrides=[*tiny_rig, "sgbm_downsample=2"])
     weights = torch.load(result.last_checkpoint, weights_only=True)["state_dict"]
     # The branches start at zero and the two steps moved them: they were fed and trained.
     assert weights["sgbm_evidence4.out.weight"].abs().sum() > 0

@@ -7,7 +7,8 @@ imagines obstacles on weak texture, which the network does not. With `sgbm_evide
 points as an input of its occupancy decision and learns where to trust them: the geometry stays computed, the
 matching comes from both, and only the decision is learned.
 
-Frames and units: the disparity map is (B, H, W) at the network input size, in input px of the left image,
+Frames and units: the disparity map is (B, H, W) of the left image SGBM matched (the network input, or the input
+area-averaged by `sgbm_downsample`: the camera is `StereoVoxelNetConfig.sgbm_rig`), in px of that image,
 <= 0 (or not finite) where SGBM found no match; a valid pixel (u, v) with disparity d lies at depth z = fx b / d
 and is back-projected with the model's pinhole rig into the left camera optical frame (x right, y down, z forward,
 metres), then binned into the finest voxel grid (simnav.voxels: indices [ix, iy, iz], flattened as
@@ -42,8 +43,8 @@ def point_counts(disparity_px: torch.Tensor, rig: PinholeRig, grid: VoxelGridSpe
     """SGBM points per finest-level voxel.
 
     Args:
-        disparity_px: (B, H, W) left-image disparity at the network input size (px); <= 0 or not finite = no match.
-        rig: the camera at the network input size.
+        disparity_px: (B, H, W) left-image disparity (px of `rig`'s image); <= 0 or not finite = no match.
+        rig: the camera of the image SGBM matched (`StereoVoxelNetConfig.sgbm_rig`).
         grid: the finest voxel grid (left camera optical frame).
         sink: charged `MACS_PER_PIXEL` per pixel, if given.
 
@@ -52,8 +53,8 @@ def point_counts(disparity_px: torch.Tensor, rig: PinholeRig, grid: VoxelGridSpe
     """
     b, h, w = disparity_px.shape
     if (w, h) != (rig.width_px, rig.height_px):
-        raise ValueError(f"expected a disparity map of {rig.height_px}x{rig.width_px} px (the network input), "
-                         f"got {h}x{w}")
+        raise ValueError(f"expected a disparity map of {rig.height_px}x{rig.width_px} px (the image SGBM matches "
+                         f"for this network: simnav.perception.stereovoxelnet.evidence_matcher), got {h}x{w}")
     g = grid.n_voxels
     d = disparity_px.float()
     valid = torch.isfinite(d) & (d > 0)

@@ -89,11 +89,21 @@ class StereoVoxelNetConfig:
                                           "per voxel (count and face coverage) to the 32^3 lifting and the 64^3 "
                                           "sites, through branches that start at zero (simnav.perception."
                                           "stereovoxelnet.evidence)")
+    sgbm_downsample: int = spec(1, ge=1, le=4, doc="lifted with sgbm_evidence: SGBM runs on the input pair "
+                                                   "area-averaged by this factor, with the disparity range divided "
+                                                   "by it (2: an eighth of the pixel-disparities)")
 
     def __post_init__(self) -> None:
         for name in ("input_height_px", "input_width_px"):
             if getattr(self, name) % FEATURE_STRIDE:
                 raise ValueError(f"{name} must be divisible by {FEATURE_STRIDE}, got {getattr(self, name)}")
+        if self.sgbm_downsample > 1:
+            if not self.sgbm_evidence:
+                raise ValueError("sgbm_downsample applies to SGBM's evidence; set sgbm_evidence: true or leave "
+                                 "sgbm_downsample at 1")
+            if self.input_width_px % self.sgbm_downsample or self.input_height_px % self.sgbm_downsample:
+                raise ValueError(f"sgbm_downsample {self.sgbm_downsample} must divide the input size "
+                                 f"{self.input_width_px}x{self.input_height_px} px")
         if self.architecture == "lifted":
             if self.decoder == "straight":
                 raise ValueError("the lifted architecture decodes the octree level by level; use decoder sparse "
@@ -125,6 +135,16 @@ class StereoVoxelNetConfig:
                           self.fx_px if self.fy_px is None else self.fy_px,
                           (self.input_width_px - 1) / 2 if self.cx_px is None else self.cx_px,
                           (self.input_height_px - 1) / 2 if self.cy_px is None else self.cy_px, self.baseline_m)
+
+    def sgbm_rig(self) -> PinholeRig:
+        """The camera of the images SGBM's evidence is computed on: the input area-averaged by `sgbm_downsample`.
+
+        Input pixel i of a k-fold average covers input px k i .. k i + k - 1, so its centre is at k i + (k - 1) / 2
+        and a principal point c becomes (c - (k - 1) / 2) / k; the focal lengths divide by k, the baseline stays.
+        """
+        rig, k = self.rig(), self.sgbm_downsample
+        return PinholeRig(rig.width_px // k, rig.height_px // k, rig.fx_px / k, rig.fy_px / k,
+                          (rig.cx_px - (k - 1) / 2) / k, (rig.cy_px - (k - 1) / 2) / k, rig.baseline_m)
 
     def grid(self) -> VoxelGridSpec:
         """The finest voxel grid this model predicts (camera optical frame)."""

@@ -113,7 +113,8 @@ def _lifted_info(config: StereoVoxelNetConfig) -> dict[str, Any]:
     shape = (1, 3, config.input_height_px, config.input_width_px)
     image = torch.zeros(shape)
     # With SGBM evidence the binning is charged per pixel whatever the disparities are.
-    disparity = torch.zeros(1, config.input_height_px, config.input_width_px) if config.sgbm_evidence else None
+    evidence = config.sgbm_rig()
+    disparity = torch.zeros(1, evidence.height_px, evidence.width_px) if config.sgbm_evidence else None
     with torch.inference_mode():
         out = model(image, image, disparity=disparity)
     params = {k: sum(count_parameters(getattr(model, n)) for n in names if getattr(model, n) is not None)
