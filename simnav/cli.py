@@ -248,6 +248,24 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 130 if result.interrupted else 0
 
 
+def cmd_distill_features(args: argparse.Namespace) -> int:
+    """Teach a lighter feature extractor a trained lifted network's features (simnav.training.distill)."""
+    check_output_dir(args.out)
+    for name in ("steps", "batch_pairs"):
+        if getattr(args, name) < 1:
+            raise UsageError(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
+    if not args.lr > 0:
+        raise UsageError(f"--lr must be positive, got {args.lr}")
+    from simnav.training.distill import DistillSettings, distill_features
+
+    settings = DistillSettings(steps=args.steps, batch_pairs=args.batch_pairs, lr=args.lr, seed=args.seed)
+    result = distill_features(args.data, args.model, args.teacher, args.out, settings, resume=args.resume)
+    print(f"{args.out}: {result.step} steps, relative feature error {result.loss:.4f} (mean of the last 50), "
+          f"{result.images_per_s:.1f} images/s; student weights {result.student_path} (fine-tune them with "
+          f"simnav train --model {args.model} --init {result.student_path})")
+    return 0
+
+
 def cmd_eval(args: argparse.Namespace) -> int:
     """Compare SGBM, the network (dense, sparse) and any --perception backends on a dataset split; write the table."""
     cfg = resolve_config(args)
@@ -372,6 +390,21 @@ def build_parser() -> argparse.ArgumentParser:
                     help="override a training setting, e.g. --set batch_size=4; repeatable")
     tr.add_argument("--seed", type=int, default=None, help="training seed (default: the config's)")
     tr.set_defaults(func=cmd_train)
+
+    dist = sub.add_parser("distill-features",
+                          help="teach a lifted preset's lighter feature extractor a trained network's features")
+    dist.add_argument("--teacher", required=True, metavar="CKPT", help="weights-only checkpoint of a lifted network")
+    dist.add_argument("--model", required=True,
+                      help="the student's model preset: the teacher's config with separable_features: true")
+    dist.add_argument("--data", action="append", required=True, metavar="DIR",
+                      help="dataset folder of the teacher's camera (its train split's images); repeatable")
+    dist.add_argument("--out", required=True, help="run folder: distill-state.pt, distill_log.csv, student.pt")
+    dist.add_argument("--steps", type=int, default=2000, help="optimizer steps in total (default: 2000)")
+    dist.add_argument("--batch-pairs", type=int, default=4, help="stereo pairs per step (default: 4)")
+    dist.add_argument("--lr", type=float, default=2e-3, help="Adam learning rate (default: 0.002)")
+    dist.add_argument("--seed", type=int, default=0, help="batch order seed (default: 0)")
+    dist.add_argument("--resume", action="store_true", help="continue the run in --out")
+    dist.set_defaults(func=cmd_distill_features)
 
     ev = sub.add_parser("eval", help="SGBM vs StereoVoxelNet (dense, sparse) on a dataset split: results table")
     ev.add_argument("--data", required=True, help="dataset folder")

@@ -101,13 +101,25 @@ MATCH_PLANES = 24
 LIFTED_STAGES = ("features", "lifting", "decoder_l1", "decoder_l2", "decoder_l3", "decoder_l4")
 
 
-class ResidualBlock2d(nn.Module):
-    """Two 3x3 conv + BN layers with a skip and ReLUs; (B, C, H, W) -> same."""
+def conv3x3_bn(in_ch: int, out_ch: int, dilation: int = 1, separable: bool = False) -> nn.Sequential:
+    """A same-size 3x3 conv + BN: dense, or depthwise-separable (3x3 depthwise + BN, then 1x1 pointwise + BN).
 
-    def __init__(self, channels: int, dilation: int = 1) -> None:
+    The separable form has no ReLU between its two convs (MobileNetV2's linear bottleneck): it stands in for one
+    dense conv. At 32 channels it costs 9 C + C^2 MACs per pixel instead of 9 C^2 (7x fewer); on these cores it
+    runs about twice as fast, the depthwise conv being bound by memory, not arithmetic.
+    """
+    if not separable:
+        return conv_bn(in_ch, out_ch, 3, 1, dilation, dilation)
+    return nn.Sequential(*conv_bn(in_ch, in_ch, 3, 1, dilation, dilation, groups=in_ch), *conv_bn(in_ch, out_ch, 1))
+
+
+class ResidualBlock2d(nn.Module):
+    """Two 3x3 conv + BN layers (`conv3x3_bn`) with a skip and ReLUs; (B, C, H, W) -> same."""
+
+    def __init__(self, channels: int, dilation: int = 1, separable: bool = False) -> None:
         super().__init__()
-        self.conv1 = conv_bn(channels, channels, 3, 1, dilation, dilation)
-        self.conv2 = conv_bn(channels, channels, 3, 1, dilation, dilation)
+        self.conv1 = conv3x3_bn(channels, channels, dilation, separable)
+        self.conv2 = conv3x3_bn(channels, channels, dilation, separable)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(B, C, H, W) -> (B, C, H, W)."""
@@ -128,13 +140,14 @@ class MatchingFeatures(nn.Module):
             branch starts as the same function (`simnav train --init`).
     """
 
-    def __init__(self, half_context: bool = False) -> None:
+    def __init__(self, half_context: bool = False, separable: bool = False) -> None:
         super().__init__()
         self.stem = nn.Sequential(conv_bn(3, 16, 3, 2, 1), nn.ReLU(inplace=True),
-                                  conv_bn(16, 16, 3, 1, 1), nn.ReLU(inplace=True))
+                                  conv3x3_bn(16, 16, separable=separable), nn.ReLU(inplace=True))
         self.half_out = nn.Conv2d(16, HALF_CHANNELS, 1)
         self.down = nn.Sequential(conv_bn(16, QUARTER_CHANNELS, 3, 2, 1), nn.ReLU(inplace=True))
-        self.body = nn.Sequential(ResidualBlock2d(QUARTER_CHANNELS), ResidualBlock2d(QUARTER_CHANNELS, 2))
+        self.body = nn.Sequential(ResidualBlock2d(QUARTER_CHANNELS, separable=separable),
+                                  ResidualBlock2d(QUARTER_CHANNELS, 2, separable=separable))
         self.quarter_out = nn.Conv2d(QUARTER_CHANNELS, QUARTER_CHANNELS, 1)
         self.half_context = (nn.Sequential(nn.Conv2d(QUARTER_CHANNELS, HALF_CHANNELS, 1),
                                            nn.Upsample(scale_factor=2.0, mode="bilinear", align_corners=False))
@@ -282,7 +295,7 @@ class LiftedStereoNet(nn.Module):
         if config.architecture != "lifted":
             raise ValueError(f"LiftedStereoNet needs architecture lifted, got {config.architecture}")
         self.config = config
-        self.features = MatchingFeatures(config.half_context)
+        self.features = MatchingFeatures(config.half_context, config.separable_features)
         lifted_in = config.lift_groups * config.lift_samples + LEFT_CHANNELS + GEOMETRY_CHANNELS
         self.embed3 = Embedding(lifted_in)
         self.embed4 = Embedding(lifted_in)

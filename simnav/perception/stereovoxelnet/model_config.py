@@ -89,6 +89,10 @@ class StereoVoxelNetConfig:
                                           "per voxel (count and face coverage) to the 32^3 lifting and the 64^3 "
                                           "sites, through branches that start at zero (simnav.perception."
                                           "stereovoxelnet.evidence)")
+    separable_features: bool = spec(False, doc="lifted: the 2D feature extractor's same-size 3x3 convs (the stem's "
+                                                "second and the residual body's four) are depthwise-separable "
+                                                "(stereovoxelnet.lifted.conv3x3_bn); trained by distillation from "
+                                                "a network with dense ones (simnav distill-features)")
     sgbm_downsample: int = spec(1, ge=1, le=4, doc="lifted with sgbm_evidence: SGBM runs on the input pair "
                                                    "area-averaged by this factor, with the disparity range divided "
                                                    "by it (2: an eighth of the pixel-disparities)")
