@@ -193,8 +193,8 @@ def distill_features(data: list[Path | str], preset: str, teacher_path: Path | s
         optimizer.step()
         step += 1
         images_done += len(images)
-        rows.append({"step": step, "loss": round(float(loss.detach()), 5), "lr": round(optimizer.param_groups[0]["lr"], 7),
-                     "step_s": round(time.perf_counter() - t0, 4)})
+        rows.append({"step": step, "loss": round(float(loss.detach()), 5),
+                     "lr": round(optimizer.param_groups[0]["lr"], 7), "step_s": round(time.perf_counter() - t0, 4)})
         if step % settings.save_every == 0 or step == settings.steps:
             _save_state(state_path, student, optimizer, step, settings, rows)
             atomic_write_bytes(out / LOG_FILE, _csv(rows).encode())
