@@ -6,6 +6,7 @@ import pytest
 from simnav.config import load_config
 from simnav.perception.factory import make_perceiver
 from simnav.perception.metrics import evaluate_pyramid
+from simnav.perception.network_backend import SHIPPED_CHECKPOINTS
 from simnav.sim.occupancy import visible_occupancy
 from simnav.sim.scene import open_scene
 
@@ -64,3 +65,14 @@ def test_the_shipped_network_with_sgbm_evidence_sees_more_than_sgbm_alone(frame_
     assert all(n.iou > s.iou + 0.03 for n, s in zip(network, sgbm, strict=True))
     assert record.stage_ms["sgbm"] > 0 and record.pixel_disparities == frame.left_rgb.shape[0] * \
         frame.left_rgb.shape[1] * cfg.perception.sgbm.num_disparities
+
+
+@pytest.mark.parametrize("preset", sorted(SHIPPED_CHECKPOINTS))
+def test_every_shipped_checkpoint_runs_under_its_preset_on_the_default_rig(frame_and_truth, preset):
+    cfg, frame, truth = frame_and_truth
+    pyramid, record = make_perceiver(load_config(overrides=[f"perception.model={preset}"])).infer(frame, 4)
+    assert record.level == 4 and record.macs > 0
+    assert evaluate_pyramid(pyramid, truth)[0].iou > 0.2  # 8^3 of a corridor a few metres wide: walls found
+    if preset == "lifted-sgbm-half":  # SGBM on the pair averaged 2x2, half the range: an eighth of the work
+        h, w = frame.left_rgb.shape[:2]
+        assert record.pixel_disparities == (h // 2) * (w // 2) * cfg.perception.sgbm.num_disparities // 2
