@@ -322,7 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--frames", type=int, default=20, help="ticks driven and measured (default: 20)")
     cal.add_argument("--repeats", type=int, default=2, help="network calls per frame and level (default: 2)")
     cal.add_argument("--model", action="append", default=[],
-                     help="network preset to measure; repeatable (default: lifted and sim)")
+                     help="network preset to measure; repeatable (default: every preset with a shipped checkpoint)")
     add_config_options(cal)
     cal.set_defaults(func=cmd_calibrate_device)
 

@@ -32,6 +32,7 @@ from simnav.io import atomic_write_bytes
 from simnav.mapping.costmap import Costmap
 from simnav.mapping.observation import Observation
 from simnav.perception.factory import make_perceiver
+from simnav.perception.network_backend import SHIPPED_CHECKPOINTS
 from simnav.sim.scene import open_scene
 from simnav.trials.device import UNITS, DeviceProfile, StageModel, perception_work
 from simnav.trials.loop import TrialLoop
@@ -41,7 +42,7 @@ from simnav.voxels import NUM_LEVELS
 log = logging.getLogger(__name__)
 
 #: The network presets a calibration measures by default: those simnav ships checkpoints for.
-DEFAULT_MODELS = ("lifted", "lifted-sgbm", "sim")
+DEFAULT_MODELS = tuple(sorted(SHIPPED_CHECKPOINTS))
 
 
 def cpu_model() -> str:
