@@ -28,7 +28,8 @@ from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec
 #: The shipped checkpoint of each model preset: what `perception.model` runs when `perception.checkpoint` is unset.
 SHIPPED_CHECKPOINTS = {"sim": "stereovoxelnet-sim.pt", "lifted": "stereovoxelnet-lifted.pt",
                        "lifted-sgbm": "stereovoxelnet-lifted-sgbm.pt",
-                       "lifted-sgbm-half": "stereovoxelnet-lifted-sgbm-half.pt"}
+                       "lifted-sgbm-half": "stereovoxelnet-lifted-sgbm-half.pt",
+                       "lifted-sgbm-fast": "stereovoxelnet-lifted-sgbm-fast.pt"}
 
 
 def shipped_checkpoint(model: str | None = None) -> Path:

@@ -73,6 +73,6 @@ def test_every_shipped_checkpoint_runs_under_its_preset_on_the_default_rig(frame
     pyramid, record = make_perceiver(load_config(overrides=[f"perception.model={preset}"])).infer(frame, 4)
     assert record.level == 4 and record.macs > 0
     assert evaluate_pyramid(pyramid, truth)[0].iou > 0.2  # 8^3 of a corridor a few metres wide: walls found
-    if preset == "lifted-sgbm-half":  # SGBM on the pair averaged 2x2, half the range: an eighth of the work
+    if preset in ("lifted-sgbm-half", "lifted-sgbm-fast"):  # SGBM on the pair averaged 2x2, half the range
         h, w = frame.left_rgb.shape[:2]
         assert record.pixel_disparities == (h // 2) * (w // 2) * cfg.perception.sgbm.num_disparities // 2
