@@ -29,7 +29,8 @@ from simnav.voxels import NUM_LEVELS, OccupancyPyramid, VoxelGridSpec
 SHIPPED_CHECKPOINTS = {"sim": "stereovoxelnet-sim.pt", "lifted": "stereovoxelnet-lifted.pt",
                        "lifted-sgbm": "stereovoxelnet-lifted-sgbm.pt",
                        "lifted-sgbm-half": "stereovoxelnet-lifted-sgbm-half.pt",
-                       "lifted-sgbm-fast": "stereovoxelnet-lifted-sgbm-fast.pt"}
+                       "lifted-sgbm-fast": "stereovoxelnet-lifted-sgbm-fast.pt",
+                       "lifted-sgbm-separable": "stereovoxelnet-lifted-sgbm-separable.pt"}
 
 
 def shipped_checkpoint(model: str | None = None) -> Path:
