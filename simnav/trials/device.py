@@ -19,13 +19,14 @@ in the work that stage executed this tick (simnav.types.ComputeRecord and simnav
 
 (`UNITS` says what each unit counts and its scale.)
 
-A network preset the profile does not model is charged at its architecture's stage (`stereovoxelnet/lifted`
-for `lifted-sgbm`): the cost per GMAC and per active voxel is a property of the layers, and a preset's extra
-branches count their MACs. That holds for layers of the same kind only: depthwise convs (`separable_features`,
-preset `lifted-sgbm-fast`) take more time per MAC than dense ones, so a profile should give such a preset a stage
-of its own (`simnav calibrate-device` measures every shipped preset). A network that runs SGBM for its evidence (`sgbm_evidence`) is charged SGBM's time on
-this computer, the `sgbm` stage's model of its pixel-disparities, on top of its own stage, which models the
-network's work alone (calibration fits it to the time without the SGBM call).
+A network preset the profile does not model is charged at its architecture's stage (`stereovoxelnet/lifted` for
+`lifted-sgbm`): the cost per GMAC and per active voxel is a property of the layers, and a preset's extra branches
+count their MACs. That holds for layers of the same kind only: depthwise convs (`separable_features`, presets
+`lifted-sgbm-fast`, `lifted-sgbm-separable`) take more time per MAC than dense ones, so a profile should give such a
+preset a stage of its own (`simnav calibrate-device` measures every shipped preset). A network that runs SGBM for
+its evidence (`sgbm_evidence`) is charged SGBM's time on this computer, the `sgbm` stage's model of its pixel-
+disparities, on top of its own stage, which models the network's work alone (calibration fits it to the time without
+the SGBM call).
 
 The tick's delay is the sum over the stages that ran. It depends only on what the simulation did, so two runs
 of a trial give the same outcome on any host under any load. Profiles are YAML files in `configs/devices/`
