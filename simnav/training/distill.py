@@ -21,6 +21,7 @@ seeded permutation of the train split per epoch (simnav.training.data.EpochBatch
 from __future__ import annotations
 
 import dataclasses
+import io
 import logging
 import math
 import time
@@ -37,6 +38,8 @@ from simnav.perception.stereovoxelnet import CheckpointError, build_model, load_
 from simnav.perception.stereovoxelnet.checkpoint import load_checkpoint, read_payload, require_keys
 from simnav.perception.stereovoxelnet.lifted import LiftedStereoNet
 from simnav.training.data import EpochBatchSampler, check_dataset_fits, join_parts, open_split
+from simnav.training.state import RUNTIME_FIELDS
+from simnav.training.trainer import csv_text
 
 log = logging.getLogger(__name__)
 
@@ -103,7 +106,7 @@ def _student(teacher_path: Path, preset: str) -> tuple[LiftedStereoNet, LiftedSt
     student_cfg = load_model_config(preset)
     a, b = to_dict(teacher.config), to_dict(student_cfg)
     diff = [f"{k} {a[k]!r} vs {b[k]!r}" for k in a
-            if k not in (*STUDENT_FIELDS, "decoder", "threshold", "channels_last") and a[k] != b[k]]
+            if k not in (*STUDENT_FIELDS, *RUNTIME_FIELDS) and a[k] != b[k]]
     if diff:
         raise ConfigError(f"--model {preset} differs from the teacher's config in more than "
                           f"{', '.join(STUDENT_FIELDS)} ({'; '.join(diff)} [teacher vs student]); give the preset "
@@ -173,12 +176,14 @@ def distill_features(data: list[Path | str], preset: str, teacher_path: Path | s
     teacher_features = teacher.features
     student.features.train()
     t_call, images_done = time.perf_counter(), 0
+    per_epoch = EpochBatchSampler(len(dataset), settings.batch_pairs, settings.seed, 0).batches_per_epoch
+    order: list[int] = []
     while step < settings.steps:
-        sampler = EpochBatchSampler(len(dataset), settings.batch_pairs, settings.seed,
-                                    step // (len(dataset) // settings.batch_pairs))
-        batch = sampler.order()
-        start = (step % sampler.batches_per_epoch) * settings.batch_pairs
-        items = [dataset[i] for i in batch[start:start + settings.batch_pairs]]
+        epoch, batch = divmod(step, per_epoch)
+        if batch == 0 or not order:  # each epoch's permutation, drawn once
+            order = EpochBatchSampler(len(dataset), settings.batch_pairs, settings.seed, epoch).order()
+        start = batch * settings.batch_pairs
+        items = [dataset[i] for i in order[start:start + settings.batch_pairs]]
         images = torch.stack([item[eye] for item in items for eye in ("left", "right")])
         if student.config.channels_last:
             images = images.contiguous(memory_format=torch.channels_last)
@@ -197,7 +202,7 @@ def distill_features(data: list[Path | str], preset: str, teacher_path: Path | s
                      "lr": round(optimizer.param_groups[0]["lr"], 7), "step_s": round(time.perf_counter() - t0, 4)})
         if step % settings.save_every == 0 or step == settings.steps:
             _save_state(state_path, student, optimizer, step, settings, rows)
-            atomic_write_bytes(out / LOG_FILE, _csv(rows).encode())
+            atomic_write_bytes(out / LOG_FILE, csv_text(list(rows[0]), rows).encode())
             log.info("distill step %d: loss %.4f", step, sum(r["loss"] for r in rows[-50:]) / len(rows[-50:]))
     student.eval()
     student_path = save_checkpoint(out / STUDENT_FILE, student, student.config, camera,
@@ -210,14 +215,7 @@ def distill_features(data: list[Path | str], preset: str, teacher_path: Path | s
 
 def _save_state(path: Path, student: LiftedStereoNet, optimizer: torch.optim.Optimizer, step: int,
                 settings: DistillSettings, rows: list[dict[str, Any]]) -> None:
-    import io
-
     buffer = io.BytesIO()
     torch.save({"format": FORMAT, "features": student.features.state_dict(), "optimizer": optimizer.state_dict(),
                 "step": step, "settings": dataclasses.asdict(settings), "log": rows}, buffer)
     atomic_write_bytes(path, buffer.getvalue())
-
-
-def _csv(rows: list[dict[str, Any]]) -> str:
-    columns = list(rows[0])
-    return "\n".join([",".join(columns), *(",".join(str(r[c]) for c in columns) for r in rows)]) + "\n"

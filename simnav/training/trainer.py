@@ -335,7 +335,7 @@ class _CsvLog:
         else:
             with path.open(newline="") as fh:
                 rows = [r for r in csv.DictReader(fh) if int(r["step"]) <= keep_until_step]
-            text = _csv_text(self.columns, rows)
+            text = csv_text(self.columns, rows)
             atomic_write_bytes(path, text.encode())
 
     def write(self, row: dict[str, Any]) -> None:
@@ -343,7 +343,8 @@ class _CsvLog:
             csv.DictWriter(fh, self.columns).writerow(row)
 
 
-def _csv_text(columns: list[str], rows: list[dict[str, Any]]) -> str:
+def csv_text(columns: list[str], rows: list[dict[str, Any]]) -> str:
+    """A CSV file's text: the header, then one line per row (keys outside `columns` ignored)."""
     import io
 
     buffer = io.StringIO()

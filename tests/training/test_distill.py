@@ -88,8 +88,10 @@ def test_a_killed_run_resumed_ends_where_an_unbroken_one_does(setup, tmp_path, m
     a = load_checkpoint(whole.student_path).model.state_dict()
     b = load_checkpoint(resumed.student_path).model.state_dict()
     assert all(torch.allclose(a[k].float(), b[k].float(), atol=1e-6) for k in a)
-    assert (tmp_path / "split" / "distill_log.csv").read_text() .splitlines()[1:][0].split(",")[:2] == \
-        (tmp_path / "whole" / "distill_log.csv").read_text().splitlines()[1:][0].split(",")[:2]
+    # The log holds every step once, the losses of the unbroken run's (the step times differ).
+    logs = [[row.split(",")[:2] for row in (tmp_path / run / "distill_log.csv").read_text().splitlines()]
+            for run in ("whole", "split")]
+    assert logs[0] == logs[1] and len(logs[0]) == 1 + SETTINGS.steps
     with pytest.raises(ConfigError, match="already holds a distillation run; continue it with --resume"):
         distill_features([data], str(student_yaml), teacher_path, tmp_path / "whole", SETTINGS)
 

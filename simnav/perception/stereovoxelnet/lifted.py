@@ -105,8 +105,9 @@ def conv3x3_bn(in_ch: int, out_ch: int, dilation: int = 1, separable: bool = Fal
     """A same-size 3x3 conv + BN: dense, or depthwise-separable (3x3 depthwise + BN, then 1x1 pointwise + BN).
 
     The separable form has no ReLU between its two convs (MobileNetV2's linear bottleneck): it stands in for one
-    dense conv. At 32 channels it costs 9 C + C^2 MACs per pixel instead of 9 C^2 (7x fewer); on these cores it
-    runs about twice as fast, the depthwise conv being bound by memory, not arithmetic.
+    dense conv. At 32 channels it costs 9 C + C^2 MACs per pixel instead of 9 C^2 (7x fewer), but the depthwise
+    conv is bound by memory, not arithmetic: the whole separable extractor takes 0.56-0.69x the dense one's time
+    for 0.29x its MACs (docs/results/lifted-network.md, stages F and P).
     """
     if not separable:
         return conv_bn(in_ch, out_ch, 3, 1, dilation, dilation)
