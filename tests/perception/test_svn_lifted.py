@@ -17,6 +17,8 @@ from simnav.perception.stereovoxelnet.lifting import (
     matching_features,
     normalized_coords,
     sample_features,
+    site_taps,
+    taps_matrix,
     voxel_rays,
 )
 from simnav.types import CameraModel
@@ -80,6 +82,25 @@ def test_bilinear_matrix_samples_as_grid_sample_does_inside_at_the_border_and_ou
     got = sample_features(maps, bilinear_matrix(coords, (9, 13)))  # (M, B, C)
     assert torch.allclose(got.permute(1, 2, 0), expected, atol=1e-5)
     assert torch.all(got[3] == 0)  # a point beyond the map reads zero padding
+
+
+def test_a_sparse_levels_kept_taps_sample_exactly_as_taps_computed_for_its_sites():
+    gen = torch.Generator().manual_seed(4)
+    maps = torch.randn(1, 6, 9, 13, generator=gen)
+    # Voxels seen inside the map, across its border, and wholly outside it (these share the zero row).
+    left = torch.rand(300, 2, generator=gen) * 3.0 - 1.5
+    right = left[:, None] - torch.rand(300, 3, 1, generator=gen) * torch.tensor([0.8, 0.0])
+    row, index, weight = site_taps(left, right, (9, 13))
+    outside = (left.abs() > 1.2).any(dim=1) & (right.abs() > 1.2).any(dim=2).all(dim=1)
+    assert outside.any() and torch.all(row[outside] == index.shape[0] - 1)
+    assert index.shape[0] < 300 + 1  # only the voxels the maps can see get a row
+    sites = torch.randperm(300, generator=gen)[:120]
+    taps_index, taps_weight = index[row[sites]], weight[row[sites]]
+    got_left = sample_features(maps, taps_matrix(taps_index[:, 0], taps_weight[:, 0], (9, 13)))
+    got_right = sample_features(maps, taps_matrix(taps_index[:, 1:].reshape(-1, 4), taps_weight[:, 1:].reshape(-1, 4),
+                                                  (9, 13)))
+    assert torch.equal(got_left, sample_features(maps, bilinear_matrix(left[sites], (9, 13))))
+    assert torch.equal(got_right, sample_features(maps, bilinear_matrix(right[sites].reshape(-1, 2), (9, 13))))
 
 
 def test_optimize_for_inference_keeps_the_lifted_networks_outputs_and_macs():

@@ -64,11 +64,11 @@ from simnav.perception.stereovoxelnet.evidence import (
 )
 from simnav.perception.stereovoxelnet.lifting import (
     GEOMETRY_CHANNELS,
-    bilinear_matrix,
     bilinear_taps,
     geometry_channels,
     matching_features,
     normalized_coords,
+    site_taps,
     taps_matrix,
     voxel_rays,
 )
@@ -382,8 +382,8 @@ class LiftedStereoNet(nn.Module):
                     self.register_buffer(f"{side}_taps_index3", taps_index, persistent=False)
                     self.register_buffer(f"{side}_taps_weight3", taps_weight, persistent=False)
             else:
-                self.register_buffer(f"left_coords{suffix}", left, persistent=False)
-                self.register_buffer(f"right_coords{suffix}", right, persistent=False)
+                for name, table in zip(("row", "index", "weight"), site_taps(left, right, hw), strict=True):
+                    self.register_buffer(f"taps_{name}{suffix}", table, persistent=False)
             self.register_buffer(f"geometry{suffix}", geometry, persistent=False)
         if cfg.sgbm_evidence:
             # Pixels of a voxel face at its centre's depth: the evidence's coverage divides by them. 32^3: the voxels
@@ -513,7 +513,8 @@ class LiftedStereoNet(nn.Module):
         """
         g = self.config.grid().level_size(level)
         flat = (sites[:, 1] * g + sites[:, 2]) * g + sites[:, 3]
-        left_coords, right_coords = getattr(self, f"left_coords{suffix}"), getattr(self, f"right_coords{suffix}")
+        rows = getattr(self, f"taps_row{suffix}")
+        taps_index, taps_weight = getattr(self, f"taps_index{suffix}"), getattr(self, f"taps_weight{suffix}")
         geometry = getattr(self, f"geometry{suffix}")
         hw = left.shape[-2:]
         parts = []
@@ -522,8 +523,11 @@ class LiftedStereoNet(nn.Module):
         for bi, idx in enumerate(torch.split(flat, counts)):
             if idx.numel() == 0:
                 continue
-            parts.append(matching_features(left[bi:bi + 1], right[bi:bi + 1], bilinear_matrix(left_coords[idx], hw),
-                                           bilinear_matrix(right_coords[idx].reshape(-1, 2), hw), geometry[idx],
+            site_rows = rows[idx]
+            index, weight = taps_index[site_rows], taps_weight[site_rows]  # (M, 1 + K, 4): left, then K right
+            left_matrix = taps_matrix(index[:, 0], weight[:, 0], hw)
+            right_matrix = taps_matrix(index[:, 1:].reshape(-1, 4), weight[:, 1:].reshape(-1, 4), hw)
+            parts.append(matching_features(left[bi:bi + 1], right[bi:bi + 1], left_matrix, right_matrix, geometry[idx],
                                            self.config.lift_groups, LEFT_CHANNELS, sink)[0])
         return torch.cat(parts) if parts else left.new_zeros(0, self.embed4.linear.in_features)
 

@@ -158,15 +158,48 @@ def bilinear_taps(coords: torch.Tensor, feature_hw: tuple[int, int]) -> tuple[to
     return torch.stack(index, 1), torch.stack(weight, 1)
 
 
+def site_taps(left_coords: torch.Tensor, right_coords: torch.Tensor, feature_hw: tuple[int, int]
+              ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The bilinear taps of every voxel of a sparse level, kept so that a call only looks up its sites' rows.
+
+    A sparse level's sites change every call, but each voxel's sampling points do not (one camera and ROI).
+    Computing their taps per call costs about 90 small tensor ops per map; a lookup costs three. Only voxels with a
+    tap inside the map get a row of their own (about a third of the grid in view); the others share the last row,
+    all zero weights, which samples zero as their computed taps would.
+
+    Args:
+        left_coords: (N, 2) `normalized_coords` of the N voxels in the left map.
+        right_coords: (N, K, 2) `normalized_coords` of their K disparity-shifted positions in the right map.
+        feature_hw: (h, w) of the maps they will sample.
+
+    Returns:
+        row (N,) int64: each voxel's row; index (R + 1, 1 + K, 4) int32 and weight (R + 1, 1 + K, 4) float32:
+        `bilinear_taps` of the left point (slot 0) and the K right points (slots 1..K) of each row.
+    """
+    n, k = right_coords.shape[:2]
+    points = torch.cat((left_coords[:, None], right_coords), dim=1).reshape(-1, 2)
+    index, weight = bilinear_taps(points, feature_hw)
+    index, weight = index.view(n, 1 + k, 4), weight.view(n, 1 + k, 4)
+    sampled = (weight != 0).flatten(1).any(dim=1)
+    row = torch.full((n,), int(sampled.sum()), dtype=torch.long)
+    row[sampled] = torch.arange(int(sampled.sum()))
+    zero_index = index.new_zeros(1, 1 + k, 4)
+    zero_weight = weight.new_zeros(1, 1 + k, 4)
+    return (row, torch.cat((index[sampled], zero_index)).to(torch.int32),
+            torch.cat((weight[sampled], zero_weight)))
+
+
 def taps_matrix(index: torch.Tensor, weight: torch.Tensor, feature_hw: tuple[int, int]) -> torch.Tensor:
     """(M, 4) `bilinear_taps` -> the (M, h*w) sparse CSR sampling matrix, four entries a row.
+
+    The index may be int64 or int32 (`site_taps`); the row pointers take its type, as CSR requires.
 
     Sampling fixed points (one camera and ROI: the coordinates never change) is then one sparse-dense product,
     about 3x faster on these cores than `grid_sample`, which recomputes the taps and reads an NCHW map channel by
     channel.
     """
     m = index.shape[0]
-    rows = torch.arange(0, 4 * m + 1, 4, dtype=torch.long, device=index.device)
+    rows = torch.arange(0, 4 * m + 1, 4, dtype=index.dtype, device=index.device)
     with warnings.catch_warnings():
         # torch flags CSR support as beta once per process; the product used here is the documented sparse @ dense.
         warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta")
