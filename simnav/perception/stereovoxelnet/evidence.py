@@ -23,6 +23,8 @@ Channels per voxel (`EVIDENCE_CHANNELS`):
 
 from __future__ import annotations
 
+import functools
+
 import torch
 import torch.nn.functional as F
 
@@ -58,23 +60,30 @@ def point_counts(disparity_px: torch.Tensor, rig: PinholeRig, grid: VoxelGridSpe
                          f"for this network: simnav.perception.stereovoxelnet.evidence_matcher), got {h}x{w}")
     g = grid.n_voxels
     d = disparity_px.float()
-    valid = torch.isfinite(d) & (d > 0)
-    z = rig.fx_px * rig.baseline_m / torch.where(valid, d, torch.ones_like(d))
-    v, u = torch.meshgrid(torch.arange(h, dtype=torch.float32, device=d.device),
-                          torch.arange(w, dtype=torch.float32, device=d.device), indexing="ij")
-    x = (u - rig.cx_px) * z / rig.fx_px
-    y = (v - rig.cy_px) * z / rig.fy_px
+    # Only the matched pixels are back-projected (about half of a frame): every op below runs on them alone.
+    bi, vi, ui = (torch.isfinite(d) & (d > 0)).nonzero(as_tuple=True)
+    z = rig.fx_px * rig.baseline_m / d[bi, vi, ui]
+    du, dv = _principal_offsets(rig, d.device)
+    x = du[vi, ui] * z / rig.fx_px
+    y = dv[vi, ui] * z / rig.fy_px
     lo = grid.min_m
     ix = torch.floor((x - float(lo[0])) / grid.voxel_size_m).long()
     iy = torch.floor((y - float(lo[1])) / grid.voxel_size_m).long()
     iz = torch.floor((z - float(lo[2])) / grid.voxel_size_m).long()
-    inside = valid & (ix >= 0) & (ix < g) & (iy >= 0) & (iy < g) & (iz >= 0) & (iz < g)
-    batch = torch.arange(b, device=d.device).view(b, 1, 1).expand(b, h, w)
-    flat = ((batch * g + ix) * g + iy) * g + iz
+    inside = (ix >= 0) & (ix < g) & (iy >= 0) & (iy < g) & (iz >= 0) & (iz < g)
+    flat = ((bi * g + ix) * g + iy) * g + iz
     counts = torch.bincount(flat[inside], minlength=b * g ** 3).float()
     if sink is not None:
         sink.add(b * h * w * MACS_PER_PIXEL)
     return counts.view(b, g ** 3)
+
+
+@functools.lru_cache(maxsize=8)
+def _principal_offsets(rig: PinholeRig, device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
+    """(H, W) u - cx and v - cy of every pixel of the rig's image (px): the same for every frame, so made once."""
+    v, u = torch.meshgrid(torch.arange(rig.height_px, dtype=torch.float32, device=device),
+                          torch.arange(rig.width_px, dtype=torch.float32, device=device), indexing="ij")
+    return u - rig.cx_px, v - rig.cy_px
 
 
 def pooled_counts(counts: torch.Tensor, grid_size: int) -> torch.Tensor:

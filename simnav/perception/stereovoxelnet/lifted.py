@@ -484,6 +484,8 @@ class LiftedStereoNet(nn.Module):
                      counts3: torch.Tensor | None = None) -> torch.Tensor:
         """(B, 32, h, w) quarter maps -> E3 (B, HIDDEN, g3, g3, g3), the embedded matching of every voxel in view.
 
+        E3 is 0 outside the field of view, and channels-last in memory (strides of a (B, g3, g3, g3, HIDDEN) array).
+
         `counts3` (B, g3^3): SGBM points per 32^3 voxel, with `sgbm_evidence`.
         """
         b = left.shape[0]
@@ -496,11 +498,11 @@ class LiftedStereoNet(nn.Module):
         if counts3 is not None:
             evidence = evidence_features(counts3[:, self.index3].reshape(-1), self.face_px3.repeat(b))
             emb = emb + self.sgbm_evidence3(evidence)
-        emb = emb.reshape(b, n, HIDDEN)
         g = self.config.grid().level_size(3)
-        volume = emb.new_zeros(b, HIDDEN, g * g * g)
-        volume = volume.index_copy(2, self.index3, emb.transpose(1, 2))
-        return volume.reshape(b, HIDDEN, g, g, g)
+        # Channels last in memory: the scatter writes whole rows, and the pooling and the 32^3 sites' gather read them
+        # (max_pool3d runs about 2x faster on this layout).
+        volume = emb.new_zeros(b, g * g * g, HIDDEN).index_copy(1, self.index3, emb.reshape(b, n, HIDDEN))
+        return volume.view(b, g, g, g, HIDDEN).permute(0, 4, 1, 2, 3)
 
     def _lift_sites(self, left: torch.Tensor, right: torch.Tensor, sites: torch.Tensor, level: int, suffix: str,
                     sink: MacSink) -> torch.Tensor:
