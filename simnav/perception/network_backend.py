@@ -17,7 +17,7 @@ from simnav.perception.stereovoxelnet import (
     input_scale,
     load_checkpoint,
     load_model_config,
-    prepare_images,
+    prepare_pair,
 )
 from simnav.perception.stereovoxelnet.evidence_matcher import EvidenceMatcher
 from simnav.perception.stereovoxelnet.network import Network
@@ -103,7 +103,7 @@ class StereoVoxelNetPerceiver:
         check_level(max_level)
         t0 = time.perf_counter()
         config = self.model.config
-        left, right = prepare_images(frame.left_rgb, config), prepare_images(frame.right_rgb, config)
+        left, right = prepare_pair(frame.left_rgb, frame.right_rgb, config)
         prep_ms = (time.perf_counter() - t0) * 1e3
         disparity, sgbm_ms, pixel_disparities = None, {}, 0
         if self._evidence is not None:

@@ -8,7 +8,7 @@ from svn_helpers import images, tiny_config
 from simnav.config import CameraConfig, load_config
 from simnav.errors import ConfigError, SimnavError
 from simnav.perception.network_backend import StereoVoxelNetPerceiver, check_geometry
-from simnav.perception.stereovoxelnet import build_model, prepare_images
+from simnav.perception.stereovoxelnet import build_model, prepare_images, prepare_pair
 from simnav.perception.stereovoxelnet.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from simnav.types import StereoFrame
 
@@ -66,6 +66,8 @@ def test_perceiver_runs_a_network_on_a_render_twice_its_input_size(saved):
     pyramid, record = StereoVoxelNetPerceiver(model, cfg.grid()).infer(frame)
     shrunk = [prepare_images(img, cfg) for img in (left, right)]
     assert shrunk[0].shape == (1, 3, cfg.input_height_px, cfg.input_width_px)
+    # The perceiver prepares both eyes in one pass (prepare_pair): the same inputs, bit for bit.
+    assert all(torch.equal(a, b) for a, b in zip(prepare_pair(left, right, cfg), shrunk, strict=True))
     want = model.infer(*shrunk).probabilities
     assert np.allclose(pyramid.probabilities[-1], want[-1][0].numpy(), atol=1e-5)
     assert record.level == 4 and record.macs > 0

@@ -16,6 +16,7 @@ from simnav.perception.stereovoxelnet.network import (
     build_model,
     normalize_images,
     prepare_images,
+    prepare_pair,
 )
 
 __all__ = [
@@ -33,6 +34,7 @@ __all__ = [
     "normalize_images",
     "plane_disparities",
     "prepare_images",
+    "prepare_pair",
     "save_checkpoint",
     "voxel_disparities",
 ]
