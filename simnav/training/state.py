@@ -198,7 +198,7 @@ GROWTH_FIELDS = {"half_context": "features.half_context.", "level3_half_lift": "
 #: Model config fields that move where the lifted network samples (or on which image SGBM's evidence is matched),
 #: not the shapes of its weights: weights made with one value start a run with another (`--init`; the run
 #: fine-tunes them to it), but a run resumes only as it began.
-RESAMPLING_FIELDS = ("lift_min_span_px", "sgbm_downsample")
+RESAMPLING_FIELDS = ("lift_min_span_px", "sgbm_downsample", "sgbm_row_downsample")
 
 
 def check_same_model(stored: StereoVoxelNetConfig, preset: StereoVoxelNetConfig, path: Path | str,

@@ -95,9 +95,15 @@ def pooled_counts(counts: torch.Tensor, grid_size: int) -> torch.Tensor:
     return pooled.reshape(b, (g // 2) ** 3)
 
 
-def face_pixels(centres_z_m: torch.Tensor, voxel_size_m: float, fx_px: float) -> torch.Tensor:
-    """(N,) pixels a voxel face of edge `voxel_size_m` covers at the depth of each centre: (fx s / z)^2."""
-    return (fx_px * voxel_size_m / centres_z_m.clamp(min=MIN_DEPTH_M)) ** 2
+def face_pixels(centres_z_m: torch.Tensor, voxel_size_m: float, fx_px: float, fy_px: float | None = None
+                ) -> torch.Tensor:
+    """(N,) pixels a voxel face of edge `voxel_size_m` covers at the depth of each centre: (fx s / z) (fy s / z).
+
+    `fy_px` None: square pixels, fy = fx.
+    """
+    width = fx_px * voxel_size_m / centres_z_m.clamp(min=MIN_DEPTH_M)
+    return width ** 2 if fy_px is None or fy_px == fx_px else width * (fy_px * voxel_size_m /
+                                                                        centres_z_m.clamp(min=MIN_DEPTH_M))
 
 
 def evidence_features(counts: torch.Tensor, face_px: torch.Tensor) -> torch.Tensor:

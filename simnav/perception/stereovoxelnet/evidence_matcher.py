@@ -3,8 +3,11 @@
 Trials, evaluation and training all compute the network's evidence here, so each sees the same disparity map for
 the same pair. With `sgbm_downsample` k the pair is the network input area-averaged by k (H/k x W/k px) and the
 disparity range is divided by k (rounded up to OpenCV's multiple of 16), so the near limit stays where the
-configured range puts it: k = 2 matches an eighth of the pixel-disparities of the input-size pair. The map is in
-px of that image; `StereoVoxelNetConfig.sgbm_rig` is its camera.
+configured range puts it: k = 2 matches an eighth of the pixel-disparities of the input-size pair. With
+`sgbm_row_downsample` r the rows are averaged by k r instead (H/(k r) x W/k px) and the range stays that of k:
+the depth resolution, which only the columns carry, is kept, and r = 4 matches a quarter of the pixel-disparities
+(SGBM's 64^3 occupancy on rendered frames was as good as at the full pair when this was chosen,
+docs/results/lifted-network.md). The map is in px of that image; `StereoVoxelNetConfig.sgbm_rig` is its camera.
 """
 
 from __future__ import annotations
@@ -37,7 +40,7 @@ class EvidenceMatcher:
         """SGBM for one network.
 
         Args:
-            config: the network's config (input size, `sgbm_downsample`).
+            config: the network's config (input size, `sgbm_downsample`, `sgbm_row_downsample`).
             sgbm: the SGBM settings at the input size (None: simnav's defaults, those of the `sgbm` backend).
         """
         rig = config.sgbm_rig()
@@ -56,7 +59,7 @@ class EvidenceMatcher:
         return self.size[0] * self.size[1] * self.sgbm.num_disparities
 
     def __call__(self, left_rgb: np.ndarray, right_rgb: np.ndarray) -> np.ndarray:
-        """A uint8 (H, W, 3) RGB pair (the render or the network input) -> (H/k, W/k) float32 disparity (px).
+        """A uint8 (H, W, 3) RGB pair (the render or the network input) -> (H/(k r), W/k) float32 disparity (px).
 
         Negative where SGBM found no match or the texture is too weak (`SgbmConfig.texture_threshold`).
         """

@@ -21,10 +21,11 @@ sparse decoder that computes only below occupied voxels, and early exit through 
     level 4 (64^3, sparse): the children of occupied level-3 voxels, lifted from the half-resolution maps
                             (twice the disparity resolution): matching_features -> Linear + BN + ReLU,
                             [that, x3 of the parent] -> 2 submanifold Conv3d k3 (16) -> head -> p4
-    (with `sgbm_evidence`, the network also takes SGBM's disparity map (B, H/k, W/k) of the pair area-averaged by
-    k = `sgbm_downsample` (1 or 2; simnav.perception.stereovoxelnet.evidence_matcher): its points per 64^3 voxel, and
-    per 32^3 voxel their sums, become two channels (simnav.perception.stereovoxelnet.evidence) that a branch
-    starting at zero adds to E3 in view and to each 64^3 site's embedding)
+    (with `sgbm_evidence`, the network also takes SGBM's disparity map (B, H/(k r), W/k) of the pair area-averaged
+    by k = `sgbm_downsample` (1 or 2), its rows by k r (r = `sgbm_row_downsample`; simnav.perception.stereovoxelnet.
+    evidence_matcher): its points per 64^3 voxel, and per 32^3 voxel their sums, become two channels
+    (simnav.perception.stereovoxelnet.evidence) that a branch starting at zero adds to E3 in view and to each 64^3
+    site's embedding)
 
 Why these choices (each measured or forced by these cores):
 - Features: a 2-stage CNN of 46k parameters (0.78 GMAC for both images at 448x256; `simnav model-info`). The
@@ -390,10 +391,10 @@ class LiftedStereoNet(nn.Module):
             # in view (the order of index3); 64^3: every voxel (sites are looked up by flat index).
             z3 = torch.from_numpy(grid.centres(3)[..., 2]).reshape(-1).float()[self.index3]
             z4 = torch.from_numpy(grid.centres(4)[..., 2]).reshape(-1).float()
-            # In px of the image SGBM matched (the input area-averaged by sgbm_downsample), as its points are.
-            fx = cfg.sgbm_rig().fx_px
-            self.register_buffer("face_px3", face_pixels(z3, grid.level_voxel_size_m(3), fx), persistent=False)
-            self.register_buffer("face_px4", face_pixels(z4, grid.level_voxel_size_m(4), fx), persistent=False)
+            # In px of the image SGBM matched (sgbm_rig: the input area-averaged), as its points are.
+            fx, fy = cfg.sgbm_rig().fx_px, cfg.sgbm_rig().fy_px
+            self.register_buffer("face_px3", face_pixels(z3, grid.level_voxel_size_m(3), fx, fy), persistent=False)
+            self.register_buffer("face_px4", face_pixels(z4, grid.level_voxel_size_m(4), fx, fy), persistent=False)
 
     def _weights_channels_last(self) -> None:
         for m in self.features.modules():
@@ -439,9 +440,9 @@ class LiftedStereoNet(nn.Module):
             masks: sparse mode, training: ground-truth occupancy (B, g, g, g) bool of levels 1..max_level-1 that
                 gate the next level (with `decoder.union_with_predictions`, or-ed with the predictions).
             keep_cost_volume: also return the matching volume (`matching_volume`, training's disparity loss).
-            disparity: with `sgbm_evidence` (and only then), SGBM's (B, H/k, W/k) left disparity of the input pair
-                area-averaged by k = `sgbm_downsample` (px of that image, <= 0 where it found no match;
-                simnav.perception.stereovoxelnet.evidence_matcher computes it).
+            disparity: with `sgbm_evidence` (and only then), SGBM's (B, H/(k r), W/k) left disparity of the input
+                pair area-averaged by k = `sgbm_downsample` (rows by k r, r = `sgbm_row_downsample`; px of that
+                image, <= 0 where it found no match; simnav.perception.stereovoxelnet.evidence_matcher computes it).
 
         Returns:
             NetworkOutput with the probabilities of levels 1..max_level and the compute record.

@@ -96,6 +96,10 @@ class StereoVoxelNetConfig:
     sgbm_downsample: int = spec(1, ge=1, le=4, doc="lifted with sgbm_evidence: SGBM runs on the input pair "
                                                    "area-averaged by this factor, with the disparity range divided "
                                                    "by it (2: an eighth of the pixel-disparities)")
+    sgbm_row_downsample: int = spec(1, ge=1, le=8, doc="lifted with sgbm_evidence: SGBM's image also has its rows "
+                                                       "area-averaged by this factor; columns and the disparity "
+                                                       "range stay, so the depth resolution does (4: a quarter "
+                                                       "of the pixel-disparities)")
 
     def __post_init__(self) -> None:
         for name in ("input_height_px", "input_width_px"):
@@ -108,6 +112,13 @@ class StereoVoxelNetConfig:
             if self.input_width_px % self.sgbm_downsample or self.input_height_px % self.sgbm_downsample:
                 raise ValueError(f"sgbm_downsample {self.sgbm_downsample} must divide the input size "
                                  f"{self.input_width_px}x{self.input_height_px} px")
+        if self.sgbm_row_downsample > 1:
+            if not self.sgbm_evidence:
+                raise ValueError("sgbm_row_downsample applies to SGBM's evidence; set sgbm_evidence: true or leave "
+                                 "sgbm_row_downsample at 1")
+            if self.input_height_px % (self.sgbm_downsample * self.sgbm_row_downsample):
+                raise ValueError(f"sgbm_downsample x sgbm_row_downsample ({self.sgbm_downsample} x "
+                                 f"{self.sgbm_row_downsample}) must divide the input height {self.input_height_px} px")
         if self.architecture == "lifted":
             if self.decoder == "straight":
                 raise ValueError("the lifted architecture decodes the octree level by level; use decoder sparse "
@@ -141,14 +152,17 @@ class StereoVoxelNetConfig:
                           (self.input_height_px - 1) / 2 if self.cy_px is None else self.cy_px, self.baseline_m)
 
     def sgbm_rig(self) -> PinholeRig:
-        """The camera of the images SGBM's evidence is computed on: the input area-averaged by `sgbm_downsample`.
+        """The camera of the images SGBM's evidence is computed on: the input area-averaged (`EvidenceMatcher`).
 
-        Input pixel i of a k-fold average covers input px k i .. k i + k - 1, so its centre is at k i + (k - 1) / 2
-        and a principal point c becomes (c - (k - 1) / 2) / k; the focal lengths divide by k, the baseline stays.
+        Columns are averaged by k = `sgbm_downsample`, rows by k r (r = `sgbm_row_downsample`). Input pixel i of
+        a k-fold average covers input px k i .. k i + k - 1, so its centre is at k i + (k - 1) / 2 and a principal
+        point c becomes (c - (k - 1) / 2) / k; the focal length of that axis divides by k, the
+        baseline stays.
         """
-        rig, k = self.rig(), self.sgbm_downsample
-        return PinholeRig(rig.width_px // k, rig.height_px // k, rig.fx_px / k, rig.fy_px / k,
-                          (rig.cx_px - (k - 1) / 2) / k, (rig.cy_px - (k - 1) / 2) / k, rig.baseline_m)
+        rig, kx = self.rig(), self.sgbm_downsample
+        ky = kx * self.sgbm_row_downsample
+        return PinholeRig(rig.width_px // kx, rig.height_px // ky, rig.fx_px / kx, rig.fy_px / ky,
+                          (rig.cx_px - (kx - 1) / 2) / kx, (rig.cy_px - (ky - 1) / 2) / ky, rig.baseline_m)
 
     def grid(self) -> VoxelGridSpec:
         """The finest voxel grid this model predicts (camera optical frame)."""

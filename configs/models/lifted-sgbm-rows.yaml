@@ -1,0 +1,28 @@
+# The lifted-sgbm-separable network (configs/models/lifted-sgbm-separable.yaml) with SGBM's evidence from the pair
+# whose rows are area-averaged 4x (448x64 px), the columns and the disparity range kept:
+# - sgbm_row_downsample 4: a quarter of SGBM's pixel-disparities; the depth resolution, which only the columns carry,
+#   stays that of the full pair (lifted-sgbm-half halves the columns too and lost 3-5 points of IoU at 32^3-64^3).
+#   SGBM was the largest stage of lifted-sgbm-separable's call (docs/results/lifted-network.md).
+# Its weights start from lifted-sgbm-separable's shipped checkpoint and are fine-tuned on the new evidence
+# (simnav train --model lifted-sgbm-rows --init simnav/weights/stereovoxelnet-lifted-sgbm-separable.pt ...).
+architecture: lifted
+input_height_px: 256
+input_width_px: 448
+fx_px: 188.0
+baseline_m: 0.12
+n_voxels: 64
+voxel_size_m: 0.1
+x_min_m: -3.2
+y_min_m: -6.2
+z_min_m: 0.0
+lift_samples: 5
+lift_groups: 8
+decoder: sparse
+threshold: 0.5
+channels_last: true
+half_context: true
+lift_min_span_px: 1.0
+level3_half_lift: true
+sgbm_evidence: true
+separable_features: true
+sgbm_row_downsample: 4
