@@ -108,33 +108,53 @@ def textured_pair(shift_px: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]
     return (np.ascontiguousarray(np.stack([left] * 3, axis=-1)), np.ascontiguousarray(np.stack([right] * 3, axis=-1)))
 
 
-def test_sgbm_on_the_half_size_pair_puts_the_points_where_the_input_size_pair_does():
+@pytest.mark.parametrize(("k", "r"), [(2, 1), (1, 4)], ids=["half-size pair", "rows averaged 4x"])
+def test_sgbm_on_an_averaged_pair_puts_the_points_where_the_input_size_pair_does(k, r):
     shift = 6  # 6 px at fx 67 px, b 0.12 m: z = 1.34 m, inside slab 13 (1.3-1.4 m)
     left, right = textured_pair(shift)
     profiles = {}
-    for k in (1, 2):
-        cfg = tiny_lifted(sgbm_evidence=True, sgbm_downsample=k)
+    for variant in ((1, 1), (k, r)):
+        cfg = tiny_lifted(sgbm_evidence=True, sgbm_downsample=variant[0], sgbm_row_downsample=variant[1])
         matcher = EvidenceMatcher(cfg)
         disparity = matcher(left, right)
         rig = cfg.sgbm_rig()
-        assert disparity.shape == (TINY_H // k, TINY_W // k)
-        assert matcher.sgbm.num_disparities == 64 // k
+        assert disparity.shape == (TINY_H // (variant[0] * variant[1]), TINY_W // variant[0])
+        assert matcher.sgbm.num_disparities == 64 // variant[0]  # the columns carry the depth: rows keep the range
         g = cfg.grid().n_voxels
         counts = point_counts(torch.from_numpy(disparity)[None], rig, cfg.grid()).view(g, g, g)
-        profiles[k] = counts
+        profiles[variant] = counts
         assert counts.sum(dim=(0, 1))[13] >= 0.9 * counts.sum()
     # A quarter of the pixels, the same voxels: the columns (x) and rows (y) of the plane's points agree.
-    assert 0.15 < float(profiles[2].sum() / profiles[1].sum()) < 0.35
+    full, averaged = profiles[(1, 1)], profiles[(k, r)]
+    assert 0.15 < float(averaged.sum() / full.sum()) < 0.35
     for dims in ((1, 2), (0, 2)):
-        full, half = profiles[1].sum(dim=dims), profiles[2].sum(dim=dims)
-        mean = [float((p * torch.arange(len(p))).sum() / p.sum()) for p in (full, half)]
+        mean = [float((p * torch.arange(len(p))).sum() / p.sum()) for p in (full.sum(dim=dims), averaged.sum(dim=dims))]
         assert abs(mean[0] - mean[1]) < 0.5
-    # The network takes the half-size map and refuses the input-size one.
-    net = build_model(tiny_lifted(sgbm_evidence=True, sgbm_downsample=2)).eval()
+    # The network takes the averaged map and refuses the input-size one.
+    net = build_model(tiny_lifted(sgbm_evidence=True, sgbm_downsample=k, sgbm_row_downsample=r)).eval()
     l_in, r_in = images(1)
     net.infer(l_in, r_in, disparity=torch.from_numpy(EvidenceMatcher(net.config)(left, right))[None])
-    with pytest.raises(ValueError, match="disparity map of 64x80 px"):
+    with pytest.raises(ValueError, match=f"disparity map of {TINY_H // (k * r)}x{TINY_W // k} px"):
         net.infer(l_in, r_in, disparity=torch.zeros(1, TINY_H, TINY_W))
+
+
+def test_a_plane_covers_the_faces_it_fills_on_a_row_averaged_image_too():
+    cfg = tiny_lifted(sgbm_evidence=True, sgbm_row_downsample=4)
+    rig, grid = cfg.sgbm_rig(), cfg.grid()
+    g, s = grid.n_voxels, grid.voxel_size_m
+    assert rig.fy_px == cfg.rig().fy_px / 4
+    depth = 2.03  # inside slab iz = 20
+    disparity = torch.full((1, rig.height_px, rig.width_px), rig.fx_px * rig.baseline_m / depth)
+    counts = point_counts(disparity, rig, grid).view(g, g, g)
+    assert counts.sum(dim=(0, 1)).nonzero().flatten().tolist() == [20]
+    filled = counts[:, :, 20][counts[:, :, 20] > 0]
+    interior = filled[filled >= filled.median()]
+    z_centre = torch.tensor([grid.z_min_m + 20.5 * s])
+    # A quarter of the points per face, and a face a quarter as many px high: coverage still near 1.
+    coverage = evidence_features(interior, face_pixels(z_centre, s, rig.fx_px, rig.fy_px).expand_as(interior))[:, 1]
+    assert 0.7 < float(coverage.median()) < 1.4
+    assert float(face_pixels(z_centre, s, rig.fx_px, rig.fy_px)) == pytest.approx(
+        float(face_pixels(z_centre, s, rig.fx_px)) / 4)
 
 
 def test_sgbm_downsample_needs_the_evidence_and_a_whole_number_fraction_of_the_input():
@@ -142,3 +162,7 @@ def test_sgbm_downsample_needs_the_evidence_and_a_whole_number_fraction_of_the_i
         tiny_lifted(sgbm_downsample=2)
     with pytest.raises(ValueError, match="must divide the input size"):
         tiny_lifted(sgbm_evidence=True, sgbm_downsample=3)
+    with pytest.raises(ValueError, match="set sgbm_evidence: true"):
+        tiny_lifted(sgbm_row_downsample=2)
+    with pytest.raises(ValueError, match="must divide the input height"):
+        tiny_lifted(sgbm_evidence=True, sgbm_downsample=2, sgbm_row_downsample=3)
