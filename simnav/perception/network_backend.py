@@ -105,17 +105,17 @@ class StereoVoxelNetPerceiver:
         config = self.model.config
         left, right = prepare_pair(frame.left_rgb, frame.right_rgb, config)
         prep_ms = (time.perf_counter() - t0) * 1e3
-        disparity, sgbm_ms, pixel_disparities = None, {}, 0
+        disparity, sgbm_ms, pixel_disparities, pixels = None, {}, 0, 0
         if self._evidence is not None:
             # SGBM on the images the network sees (area-averaged by its sgbm_downsample).
             t0 = time.perf_counter()
             disparity = torch.from_numpy(self._evidence(frame.left_rgb, frame.right_rgb))[None]
             sgbm_ms = {"sgbm": (time.perf_counter() - t0) * 1e3}
-            pixel_disparities = self._evidence.pixel_disparities
+            pixel_disparities, pixels = self._evidence.pixel_disparities, self._evidence.pixels
         out = self.model.infer(left, right, max_level, disparity=disparity) if disparity is not None else \
             self.model.infer(left, right, max_level)
         probabilities = tuple(p[0].numpy() for p in out.probabilities)
         stage_ms = {"preprocess": prep_ms, **sgbm_ms, **out.stage_ms}
         record = ComputeRecord(stage_ms, out.total_macs, tuple(int(a) for a in out.active_voxels), out.level,
-                               pixel_disparities=pixel_disparities)
+                               pixels=pixels, pixel_disparities=pixel_disparities)
         return OccupancyPyramid(self.grid, probabilities), record

@@ -4,6 +4,7 @@ The robot drives the world with the oracle and the default agent for `frames` ti
 frame is kept, and the agent's planning time with its work (DWA rollouts, A* searches). Then, on those frames:
 - each network preset runs at every octree level (its MACs differ by level), `repeats` times;
 - SGBM and the oracle run once per frame (their work does not depend on the level);
+- SGBM runs once per frame on each image the networks of `models` take their evidence from (`sgbm_evidence`);
 - the mapping stage integrates the oracle's occupancy at every level (the obstacle voxels differ by level).
 A least-squares line `ms = fixed_ms + rate * work` per stage, through the medians at each distinct work, gives
 the profile (simnav.trials.device). A stage whose work never varies (SGBM, the oracle: one image size) has its
@@ -33,6 +34,8 @@ from simnav.mapping.costmap import Costmap
 from simnav.mapping.observation import Observation
 from simnav.perception.factory import make_perceiver
 from simnav.perception.network_backend import SHIPPED_CHECKPOINTS
+from simnav.perception.stereovoxelnet import load_model_config
+from simnav.perception.stereovoxelnet.evidence_matcher import EvidenceMatcher
 from simnav.sim.scene import open_scene
 from simnav.trials.device import UNITS, DeviceProfile, StageModel, perception_work
 from simnav.trials.loop import TrialLoop
@@ -158,6 +161,31 @@ def calibrate_perception(cfg: SimnavConfig, frames: Sequence[StereoFrame], level
     return fit_stage(work, ms, units)
 
 
+def calibrate_evidence(cfg: SimnavConfig, frames: Sequence[StereoFrame], models: Sequence[str]) -> StageModel | None:
+    """Fit `sgbm_evidence`: SGBM on the images each of `models` with `sgbm_evidence` matches, every frame once.
+
+    Different images (the input pair, the half-size pair, the row-averaged pair) vary pixels and pixel-disparities
+    apart, so the fit can tell their costs apart; None when no model takes SGBM's evidence.
+    """
+    matchers = {}
+    for model in models:
+        model_cfg = load_model_config(model)
+        if model_cfg.sgbm_evidence:
+            matcher = EvidenceMatcher(model_cfg, cfg.perception.sgbm)
+            matchers[(matcher.size, matcher.sgbm)] = matcher
+    if not matchers:
+        return None
+    work, ms = [], []
+    for matcher in matchers.values():
+        matcher(frames[0].left_rgb, frames[0].right_rgb)  # warm-up
+        for frame in frames:
+            t0 = time.perf_counter()
+            matcher(frame.left_rgb, frame.right_rgb)
+            ms.append((time.perf_counter() - t0) * 1e3)
+            work.append({"pixels": matcher.pixels, "pixel_disparities": matcher.pixel_disparities})
+    return fit_stage(work, ms, ("mega_pixel_disparities", "megapixels"))
+
+
 def calibrate_mapping(cfg: SimnavConfig, frames: Sequence[StereoFrame], odometry: Sequence[Odometry]) -> StageModel:
     """Fit `mapping`: the oracle's occupancy of every frame at every level into both costmaps -> ms against voxels."""
     perceiver = make_perceiver(with_overrides(cfg, "perception.backend=oracle"))
@@ -203,6 +231,9 @@ def calibrate_device(cfg: SimnavConfig, name: str, world: str = "office", frames
                                             [NUM_LEVELS], 1, ("megapixels",))
     stages["sgbm"] = calibrate_perception(with_overrides(cfg, "perception.backend=sgbm"), frame_list,
                                           [NUM_LEVELS], 1, ("mega_pixel_disparities",))
+    evidence = calibrate_evidence(cfg, frame_list, models)
+    if evidence is not None:
+        stages["sgbm_evidence"] = evidence
     for model in models:
         log.info("calibrating stereovoxelnet/%s", model)
         network_cfg = with_overrides(cfg, "perception.backend=stereovoxelnet", f"perception.model={model}",

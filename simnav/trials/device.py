@@ -12,6 +12,7 @@ in the work that stage executed this tick (simnav.types.ComputeRecord and simnav
 |---|---|---|
 | `stereovoxelnet/<model>` (e.g. `stereovoxelnet/lifted`) | the network perceives the tick | `gmacs`, `kactive_voxels` |
 | `sgbm` | the tick is perceived by SGBM | `mega_pixel_disparities`, `megapixels` |
+| `sgbm_evidence` (optional) | a network with `sgbm_evidence` perceives | `mega_pixel_disparities`, `megapixels` |
 | `oracle` | the tick is perceived by the oracle | `megapixels` |
 | `plugin` | the tick is perceived by a plug-in backend | `gmacs`, `mega_pixel_disparities`, `megapixels` |
 | `mapping` | the tick is perceived | `kvoxels` (obstacle voxels integrated) |
@@ -24,9 +25,13 @@ A network preset the profile does not model is charged at its architecture's sta
 count their MACs. That holds for layers of the same kind only: depthwise convs (`separable_features`, presets
 `lifted-sgbm-fast`, `lifted-sgbm-separable`) take more time per MAC than dense ones, so a profile should give such a
 preset a stage of its own (`simnav calibrate-device` measures every shipped preset). A network that runs SGBM for
-its evidence (`sgbm_evidence`) is charged SGBM's time on this computer, the `sgbm` stage's model of its pixel-
-disparities, on top of its own stage, which models the network's work alone (calibration fits it to the time without
-the SGBM call).
+its evidence (`sgbm_evidence`) is charged SGBM's time on this computer on top of its own stage, which models the
+network's work alone (calibration fits it to the time without the SGBM call): the `sgbm_evidence` stage's model of
+that SGBM's pixel-disparities and pixels where the profile has one, else the `sgbm` stage's model of its
+pixel-disparities. `sgbm_evidence` is fitted to SGBM on the images the shipped networks match (the input pair, the
+half-size pair, the row-averaged pair), so it separates the cost per pixel from the cost per pixel-disparity; the
+`sgbm` stage, measured at one image size, charges all of its time per pixel-disparity and understates the smaller
+images (a quarter of the pixel-disparities took 0.43-0.45x the time on the project machine).
 
 The tick's delay is the sum over the stages that ran. It depends only on what the simulation did, so two runs
 of a trial give the same outcome on any host under any load. Profiles are YAML files in `configs/devices/`
@@ -141,12 +146,17 @@ class DeviceProfile:
         """Simulated time (ms) of one perception call of `perception_stage` that executed `record`'s work.
 
         Pixel-disparities that the stage's own model has no rate for (the SGBM run inside a network with
-        `sgbm_evidence`) are charged at the `sgbm` stage.
+        `sgbm_evidence`) are charged at the `sgbm_evidence` stage (its pixel-disparities and pixels) where the
+        profile has one, else at the `sgbm` stage (its pixel-disparities).
         """
         model = self.stage(perception_stage)
         ms = model.ms(perception_work(record))
         if record.pixel_disparities and "mega_pixel_disparities" not in model.ms_per:
-            ms += self.stage("sgbm").ms({"pixel_disparities": record.pixel_disparities})
+            if "sgbm_evidence" in self.stages:
+                ms += self.stage("sgbm_evidence").ms({"pixel_disparities": record.pixel_disparities,
+                                                      "pixels": record.pixels})
+            else:
+                ms += self.stage("sgbm").ms({"pixel_disparities": record.pixel_disparities})
         return ms
 
     def resolve(self, candidates: Sequence[str]) -> str:

@@ -10,7 +10,13 @@ from simnav.agents.base import AgentStep
 from simnav.agents.stereo_dwa import StereoDwaAgent
 from simnav.cli import run
 from simnav.errors import ConfigError
-from simnav.trials.calibration import calibrate_device, fit_stage, write_profile
+from simnav.trials.calibration import (
+    calibrate_device,
+    calibrate_evidence,
+    drive_and_collect,
+    fit_stage,
+    write_profile,
+)
 from simnav.trials.device import load_device_profile, perception_stages
 from simnav.trials.records import read_steps
 from simnav.trials.runner import run_trial
@@ -63,6 +69,31 @@ def test_a_network_preset_without_its_own_stage_is_charged_as_its_architecture_p
     with pytest.raises(ConfigError, match=r"no cost model for stage 'stereovoxelnet/sim'.*calibrate-device"):
         profile.resolve(perception_stages(fast_config("perception.backend=stereovoxelnet",
                                                       "perception.model=sim")))
+
+
+def test_a_networks_sgbm_is_charged_at_the_evidence_stage_where_the_profile_has_one(profile_path, fast_config):
+    data = yaml.safe_load(profile_path.read_text())
+    data["stages"]["sgbm_evidence"] = {"fixed_ms": 2.0, "ms_per": {"mega_pixel_disparities": 10.0, "megapixels": 100.0}}
+    profile_path.write_text(yaml.safe_dump(data))
+    profile = load_device_profile(profile_path)
+    stage = profile.resolve(perception_stages(fast_config("perception.backend=stereovoxelnet",
+                                                          "perception.model=lifted-sgbm")))
+    step = AgentStep(Twist(), ComputeRecord(macs=10**9, level=4, pixels=250_000, pixel_disparities=2 * 10**6))
+    # planning 10, network 3 + 100 * 1, its SGBM 2 + 10 * 2 + 100 * 0.25 (not the sgbm stage's 1 + 100 * 2), mapping 5
+    assert profile.tick_ms(stage, step) == pytest.approx(10.0 + 103.0 + 47.0 + 5.0)
+    # The SGBM backend itself is still charged at its own stage.
+    sgbm = AgentStep(Twist(), ComputeRecord(level=4, pixels=10**6, pixel_disparities=64 * 10**6))
+    assert profile.tick_ms("sgbm", sgbm) == pytest.approx(10.0 + 1.0 + 6400.0 + 5.0)
+
+
+def test_the_evidence_stage_is_fitted_to_sgbm_on_each_networks_image(fast_config):
+    cfg = fast_config()
+    frames, _, _ = drive_and_collect("office", cfg, 3)
+    stage = calibrate_evidence(cfg, frames, ("lifted-sgbm", "lifted-sgbm-half", "lifted-sgbm-rows", "lifted"))
+    full, half, rows = ({"pixels": w * h, "pixel_disparities": w * h * d}
+                        for w, h, d in ((448, 256, 64), (224, 128, 32), (448, 64, 64)))
+    assert stage.ms(full) > stage.ms(rows) > 0 and stage.ms(full) > stage.ms(half) > 0
+    assert calibrate_evidence(cfg, frames, ("lifted", "sim")) is None  # no network takes SGBM's evidence
 
 
 class SlowHostAgent(StereoDwaAgent):

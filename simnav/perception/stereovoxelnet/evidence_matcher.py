@@ -54,9 +54,14 @@ class EvidenceMatcher:
         return state
 
     @property
+    def pixels(self) -> int:
+        """Pixels of the image SGBM matches (its points are back-projected, one per matched pixel)."""
+        return self.size[0] * self.size[1]
+
+    @property
     def pixel_disparities(self) -> int:
         """Pixel-disparities SGBM matches per pair (what a device profile charges it by)."""
-        return self.size[0] * self.size[1] * self.sgbm.num_disparities
+        return self.pixels * self.sgbm.num_disparities
 
     def __call__(self, left_rgb: np.ndarray, right_rgb: np.ndarray) -> np.ndarray:
         """A uint8 (H, W, 3) RGB pair (the render or the network input) -> (H/(k r), W/k) float32 disparity (px).

@@ -1,0 +1,16 @@
+# The default network, stage P (lifted-sgbm-separable) and stage R (lifted-sgbm-rows: stage P with SGBM's evidence
+# from the pair with its rows averaged 4x, its shipped checkpoint simnav/weights/stereovoxelnet-lifted-sgbm-rows.pt)
+# in closed loop, on the worlds of barn-lifted-sgbm.yaml: one seed, BARN protocol, every level every tick, every
+# tick scored against the true depth. Device latency on the profile calibrated on the AMD EPYC host
+# (configs/devices/project-machine-epyc.yaml), which has a stage of its own for each shipped preset.
+#   simnav sweep configs/sweeps/barn-lifted-rows.yaml --workers 2
+name: barn-lifted-rows
+configs: [../trials/barn.yaml]
+set: [trial.progress=false, early_exit.policy=always-full, trial.score_perception=true,
+      perception.backend=stereovoxelnet, trial.device=project-machine-epyc]
+grid:
+  perception.model: [lifted-sgbm, lifted-sgbm-separable, lifted-sgbm-rows]
+worlds: [barn:1, barn:14, barn:27, barn:40, barn:53, barn:65, barn:79, barn:92, barn:105, barn:118,
+         barn:131, barn:143, barn:157, barn:170, barn:183, barn:196, barn:209, barn:221, barn:235, barn:248,
+         office, warehouse, yard]
+seeds: [0]
