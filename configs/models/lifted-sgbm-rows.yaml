@@ -1,8 +1,9 @@
 # The lifted-sgbm-separable network (configs/models/lifted-sgbm-separable.yaml) with SGBM's evidence from the pair
 # whose rows are area-averaged 4x (448x64 px), the columns and the disparity range kept:
 # - sgbm_row_downsample 4: a quarter of SGBM's pixel-disparities; the depth resolution, which only the columns carry,
-#   stays that of the full pair (lifted-sgbm-half halves the columns too and lost 3-5 points of IoU at 32^3-64^3).
-#   SGBM was the largest stage of lifted-sgbm-separable's call (docs/results/lifted-network.md).
+#   stays that of the full pair (lifted-sgbm-half halves the columns too). SGBM was the largest stage of
+#   lifted-sgbm-separable's call; on this image it takes 0.35-0.37x the time (benchmarks/sgbm_images.py,
+#   docs/results/lifted-network.md, stage R).
 # Its weights start from lifted-sgbm-separable's shipped checkpoint and are fine-tuned on the new evidence
 # (simnav train --model lifted-sgbm-rows --init simnav/weights/stereovoxelnet-lifted-sgbm-separable.pt ...).
 architecture: lifted

@@ -30,7 +30,8 @@ SHIPPED_CHECKPOINTS = {"sim": "stereovoxelnet-sim.pt", "lifted": "stereovoxelnet
                        "lifted-sgbm": "stereovoxelnet-lifted-sgbm.pt",
                        "lifted-sgbm-half": "stereovoxelnet-lifted-sgbm-half.pt",
                        "lifted-sgbm-fast": "stereovoxelnet-lifted-sgbm-fast.pt",
-                       "lifted-sgbm-separable": "stereovoxelnet-lifted-sgbm-separable.pt"}
+                       "lifted-sgbm-separable": "stereovoxelnet-lifted-sgbm-separable.pt",
+                       "lifted-sgbm-rows": "stereovoxelnet-lifted-sgbm-rows.pt"}
 
 
 def shipped_checkpoint(model: str | None = None) -> Path:

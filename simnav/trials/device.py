@@ -31,7 +31,8 @@ that SGBM's pixel-disparities and pixels where the profile has one, else the `sg
 pixel-disparities. `sgbm_evidence` is fitted to SGBM on the images the shipped networks match (the input pair, the
 half-size pair, the row-averaged pair), so it separates the cost per pixel from the cost per pixel-disparity; the
 `sgbm` stage, measured at one image size, charges all of its time per pixel-disparity and understates the smaller
-images (a quarter of the pixel-disparities took 0.43-0.45x the time on the project machine).
+images (a quarter of the pixel-disparities took 0.35-0.37x the time on the project machine,
+benchmarks/sgbm_images.py).
 
 The tick's delay is the sum over the stages that ran. It depends only on what the simulation did, so two runs
 of a trial give the same outcome on any host under any load. Profiles are YAML files in `configs/devices/`

@@ -6,8 +6,8 @@ disparity range is divided by k (rounded up to OpenCV's multiple of 16), so the 
 configured range puts it: k = 2 matches an eighth of the pixel-disparities of the input-size pair. With
 `sgbm_row_downsample` r the rows are averaged by k r instead (H/(k r) x W/k px) and the range stays that of k:
 the depth resolution, which only the columns carry, is kept, and r = 4 matches a quarter of the pixel-disparities
-(SGBM's 64^3 occupancy on rendered frames was as good as at the full pair when this was chosen,
-docs/results/lifted-network.md). The map is in px of that image; `StereoVoxelNetConfig.sgbm_rig` is its camera.
+(what each image costs SGBM and its occupancy: benchmarks/sgbm_images.py). The map is in px of that image;
+`StereoVoxelNetConfig.sgbm_rig` is its camera.
 """
 
 from __future__ import annotations
