@@ -18,6 +18,7 @@ import argparse
 import dataclasses
 import statistics
 import time
+from pathlib import Path
 
 import numpy as np
 from common import exit_code, load, machine, markdown_table
@@ -96,7 +97,7 @@ def run(argv: list[str] | None) -> int:
             iou[v].append([smoothed_iou(pyramid.binary(level), truth.binary(level))
                            for level in range(1, NUM_LEVELS + 1)])
     print(f"machine: {machine()}; {load()}")
-    print(f"data: {args.data} ({args.split}, {len(ids)} frames, {camera.width_px}x{camera.height_px} px); "
+    print(f"data: {Path(args.data).name} ({args.split}, {len(ids)} frames, {camera.width_px}x{camera.height_px} px); "
           f"SGBM mode {base.mode}, block {base.block_size}")
     header = ("image (columns x rows averaged)", "px", "disparities", "SGBM median ms", "ms / input pair's") + \
         tuple(f"IoU {g}^3" for g in (8, 16, 32, 64))

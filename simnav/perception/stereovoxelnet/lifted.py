@@ -501,7 +501,7 @@ class LiftedStereoNet(nn.Module):
             emb = emb + self.sgbm_evidence3(evidence)
         g = self.config.grid().level_size(3)
         # Channels last in memory: the scatter writes whole rows, and the pooling and the 32^3 sites' gather read them
-        # (max_pool3d runs about 2x faster on this layout).
+        # (docs/results/lifted-network.md, "Faster decoding").
         volume = emb.new_zeros(b, g * g * g, HIDDEN).index_copy(1, self.index3, emb.reshape(b, n, HIDDEN))
         return volume.view(b, g, g, g, HIDDEN).permute(0, 4, 1, 2, 3)
 

@@ -163,9 +163,9 @@ def site_taps(left_coords: torch.Tensor, right_coords: torch.Tensor, feature_hw:
     """The bilinear taps of every voxel of a sparse level, kept so that a call only looks up its sites' rows.
 
     A sparse level's sites change every call, but each voxel's sampling points do not (one camera and ROI).
-    Computing their taps per call costs about 90 small tensor ops per map; a lookup costs three. Only voxels with a
-    tap inside the map get a row of their own (about a third of the grid in view); the others share the last row,
-    all zero weights, which samples zero as their computed taps would.
+    Computing their taps per call (`bilinear_taps`) runs dozens of small tensor ops per map; a lookup runs three.
+    Only voxels with a tap inside the map get a row of their own (about a third of the grid in view); the others
+    share the last row, all zero weights, which samples zero as their computed taps would.
 
     Args:
         left_coords: (N, 2) `normalized_coords` of the N voxels in the left map.
