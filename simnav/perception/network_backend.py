@@ -108,7 +108,7 @@ class StereoVoxelNetPerceiver:
         prep_ms = (time.perf_counter() - t0) * 1e3
         disparity, sgbm_ms, pixel_disparities, pixels = None, {}, 0, 0
         if self._evidence is not None:
-            # SGBM on the images the network sees (area-averaged by its sgbm_downsample).
+            # SGBM on the images the network's evidence comes from (the input area-averaged: EvidenceMatcher).
             t0 = time.perf_counter()
             disparity = torch.from_numpy(self._evidence(frame.left_rgb, frame.right_rgb))[None]
             sgbm_ms = {"sgbm": (time.perf_counter() - t0) * 1e3}

@@ -101,9 +101,11 @@ def face_pixels(centres_z_m: torch.Tensor, voxel_size_m: float, fx_px: float, fy
 
     `fy_px` None: square pixels, fy = fx.
     """
-    width = fx_px * voxel_size_m / centres_z_m.clamp(min=MIN_DEPTH_M)
-    return width ** 2 if fy_px is None or fy_px == fx_px else width * (fy_px * voxel_size_m /
-                                                                        centres_z_m.clamp(min=MIN_DEPTH_M))
+    z = centres_z_m.clamp(min=MIN_DEPTH_M)
+    width = fx_px * voxel_size_m / z
+    if fy_px is None or fy_px == fx_px:
+        return width ** 2  # square pixels: the same float ops as the shipped checkpoints were trained with
+    return width * (fy_px * voxel_size_m / z)
 
 
 def evidence_features(counts: torch.Tensor, face_px: torch.Tensor) -> torch.Tensor:
