@@ -38,7 +38,9 @@ Why these choices (each measured or forced by these cores):
   Conv3d is 4-5x slower; simnav.perception.stereovoxelnet.slice_conv); 32^3 and 64^3 run on active sites
   (gather-GEMM, simnav.perception.stereovoxelnet.sparse_conv).
 - The 32^3 lifting samples the same points every frame: their bilinear taps are kept as a sparse matrix, one
-  sparse-dense product per map (simnav.perception.stereovoxelnet.lifting.taps_matrix).
+  sparse-dense product per map (simnav.perception.stereovoxelnet.lifting.taps_matrix). The sparse levels' sites
+  change, their voxels' points do not: every voxel's taps are kept and a call looks up its sites' rows
+  (simnav.perception.stereovoxelnet.lifting.site_taps).
 
 Grids are indexed [b, ix, iy, iz] in the left camera optical frame (simnav.voxels); frames and units of the
 lifting are in simnav.perception.stereovoxelnet.lifting.
