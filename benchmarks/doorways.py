@@ -1,22 +1,26 @@
 """Doorways: how often a perception backend closes a door gap the robot must drive through.
 
 A narrow opening seen from close range is where an imagined obstacle costs a trial: the costmap blocks the gap and
-the planner turns away. For each door of `office` (the two 1.0 m doors in its y = 5 m partition, 0.9 m clear
-between the wall faces) the robot is placed on the door's centre line, facing it, at several distances; each
-backend perceives the frame at full depth, and its occupied 64^3 voxels are moved into the world frame
-(`StereoFrame.world_T_cam`). Counted are the voxels whose centre lies inside the gap's free volume: the central
-0.7 m of the opening (0.1 m clear of each post), within 0.1 m of the wall's centre line, and within the costmap's
-obstacle height band (`costmap.obstacle_min_height_m` .. `obstacle_max_height_m`). The true depth (`oracle`) has
-none there; a frame counts as closed when a backend has at least one. Each pose is rendered `--repeats` times: the
-sensor model's noise differs between renders, and whether a network closes a gap turns on it.
+the planner turns away. In each world (`--worlds`: the shipped `office` and procedural `random:office:N` by
+default) the doorways are found from its walls: two collinear wall boxes (at least 1.5 m high, long and thin) whose
+facing ends are `--min-width`..`--max-width` apart with no wall between them. For each doorway the robot is placed
+on its centre line, facing it, at each of `--distances` from the wall line, from both sides (a pose whose centre
+is less than 0.3 m from an obstacle is skipped); each backend perceives the frame at full depth, and its occupied
+64^3 voxels are moved into the world frame (`StereoFrame.world_T_cam`). Counted are the voxels whose centre lies
+inside the gap's free volume: the opening less 0.1 m at each post, within 0.1 m of the wall line, and within the
+costmap's obstacle height band (`costmap.obstacle_min_height_m` .. `obstacle_max_height_m`). A doorway with an
+obstacle within half a voxel of that volume (furniture in it, a crossing wall) is left out; a frame counts as closed
+when a backend has at least one voxel there. Each pose is rendered
+`--repeats` times: the sensor model's noise differs between renders, and whether a network closes a gap turns on it.
 
-    python benchmarks/doorways.py [--models lifted-sgbm lifted-sgbm-separable] [--distances 0.5 0.8 1.1 1.5]
-                                  [--repeats 3]
+    python benchmarks/doorways.py [--models lifted-sgbm lifted-sgbm-separable] [--worlds office random:office:1]
+                                  [--distances 0.5 0.8 1.1 1.5] [--repeats 3]
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import sys
 from dataclasses import dataclass
@@ -35,36 +39,98 @@ from simnav.sim.scene import open_scene  # noqa: E402
 from simnav.types import Pose2D  # noqa: E402
 from simnav.voxels import NUM_LEVELS  # noqa: E402
 
-
-@dataclass(frozen=True)
-class Door:
-    """A door in a wall along world x: the opening x0..x1 (m, between the wall ends) at y = wall_y (m)."""
-
-    name: str
-    x0_m: float
-    x1_m: float
-    wall_y_m: float
-
-
-#: The doors of worlds/office.yaml's partition at y = 5 m (approached from the open-plan side, y < 5).
-OFFICE_DOORS = (Door("west door", 2.5, 3.5, 5.0), Door("east door", 8.5, 9.5, 5.0))
-#: Wall half-thickness in office.yaml (m): the posts' faces are this far inside the opening's ends.
-WALL_HALF_THICKNESS_M = 0.05
+#: A wall box: at least this high (m) and this many times longer than thick.
+WALL_MIN_HEIGHT_M = 1.5
+WALL_MIN_ASPECT = 4.0
+#: Collinear: directions within this sine, centre lines within this offset (m).
+PARALLEL_SIN = 0.01
+COLLINEAR_M = 0.02
 #: Distance kept from each post's face (m): voxels there may be the post itself.
 POST_MARGIN_M = 0.1
 #: Depth of the gap's free volume on each side of the wall's centre line (m).
 GAP_DEPTH_M = 0.1
+#: A doorway whose free volume comes nearer than half of this to an obstacle is not scored (m: a 64^3 voxel).
+VOXEL_M = 0.1
+#: Poses whose centre is nearer than this to an obstacle are skipped (m).
+MIN_POSE_CLEARANCE_M = 0.3
 
 
-def gap_voxels(pyramid, frame, door: Door, z_band: tuple[float, float]) -> int:
+@dataclass(frozen=True)
+class Doorway:
+    """An opening between two collinear walls (world frame, metres).
+
+    Attributes:
+        centre_xy: the opening's centre on the wall line.
+        along_xy: unit vector along the wall line.
+        width_m: clear width between the two wall ends.
+    """
+
+    centre_xy: tuple[float, float]
+    along_xy: tuple[float, float]
+    width_m: float
+
+    @property
+    def normal_xy(self) -> np.ndarray:
+        """Unit vector across the wall line."""
+        return np.array([-self.along_xy[1], self.along_xy[0]])
+
+
+def find_doorways(obstacles, min_width_m: float, max_width_m: float) -> list[Doorway]:
+    """The doorways between the wall boxes of `obstacles` (ObstacleSpec), each once."""
+    walls = []
+    for o in obstacles:
+        if o.shape != "box" or o.size_m is None:
+            continue
+        length, thickness, height = o.size_m
+        if height >= WALL_MIN_HEIGHT_M and length >= WALL_MIN_ASPECT * thickness:
+            walls.append((np.array(o.position_m[:2], dtype=float), np.array([math.cos(o.yaw_rad), math.sin(o.yaw_rad)]),
+                          length / 2))
+    doorways = []
+    for (ca, ua, ha), (cb, ub, hb) in itertools.combinations(walls, 2):
+        if abs(ua[0] * ub[1] - ua[1] * ub[0]) > PARALLEL_SIN:
+            continue
+        offset = cb - ca
+        if abs(offset[0] * ua[1] - offset[1] * ua[0]) > COLLINEAR_M:
+            continue
+        t = float(offset @ ua)  # b's centre along a's line
+        a_lo, a_hi, b_lo, b_hi = -ha, ha, t - hb, t + hb
+        lo, hi = (a_hi, b_lo) if t > 0 else (b_hi, a_lo)
+        if not min_width_m <= hi - lo <= max_width_m:
+            continue
+        mid = ca + ua * (lo + hi) / 2
+        if not any(_fills(mid, ua, (hi - lo) / 2, c, u, h) for c, u, h in walls
+                   if not (np.array_equal(c, ca) or np.array_equal(c, cb))):
+            doorways.append(Doorway((float(mid[0]), float(mid[1])), (float(ua[0]), float(ua[1])), hi - lo))
+    return doorways
+
+
+def _fills(mid: np.ndarray, along: np.ndarray, half_gap_m: float, centre: np.ndarray, direction: np.ndarray,
+           half_length_m: float) -> bool:
+    """Whether a wall (centre, direction, half length) lies on the line through `mid` and overlaps the gap."""
+    offset = centre - mid
+    on_line = abs(direction[0] * along[1] - direction[1] * along[0]) <= PARALLEL_SIN and \
+        abs(offset[0] * along[1] - offset[1] * along[0]) <= COLLINEAR_M
+    return on_line and abs(float(offset @ along)) < half_length_m + half_gap_m
+
+
+def gap_is_free(world, door: Doorway, z_band: tuple[float, float]) -> bool:
+    """Whether no obstacle of `world` (BuiltWorld) comes within a voxel of the gap's free volume in the band."""
+    along = np.linspace(-(door.width_m / 2 - POST_MARGIN_M), door.width_m / 2 - POST_MARGIN_M, 15)
+    across = np.linspace(-GAP_DEPTH_M, GAP_DEPTH_M, 5)
+    a, c = np.meshgrid(along, across)
+    points = np.array(door.centre_xy) + a.reshape(-1, 1) * np.array(door.along_xy) + c.reshape(-1, 1) * door.normal_xy
+    return float(world.distance_xy(points, *z_band).min()) > VOXEL_M / 2
+
+
+def gap_voxels(pyramid, frame, door: Doorway, z_band: tuple[float, float]) -> int:
     """Occupied 64^3 voxels of `pyramid` whose world centre lies in `door`'s free volume."""
     occupied = pyramid.binary(NUM_LEVELS)
     centres = pyramid.spec.centres(NUM_LEVELS)[occupied]  # (N, 3) camera frame
     world = centres @ frame.world_T_cam[:3, :3].T + frame.world_T_cam[:3, 3]
-    x, y, z = world[:, 0], world[:, 1], world[:, 2]
-    lo = door.x0_m + WALL_HALF_THICKNESS_M + POST_MARGIN_M
-    hi = door.x1_m - WALL_HALF_THICKNESS_M - POST_MARGIN_M
-    inside = (x > lo) & (x < hi) & (np.abs(y - door.wall_y_m) <= GAP_DEPTH_M) & (z >= z_band[0]) & (z <= z_band[1])
+    rel = world[:, :2] - np.array(door.centre_xy)
+    along, across = rel @ np.array(door.along_xy), rel @ door.normal_xy
+    inside = (np.abs(along) < door.width_m / 2 - POST_MARGIN_M) & (np.abs(across) <= GAP_DEPTH_M) & \
+        (world[:, 2] >= z_band[0]) & (world[:, 2] <= z_band[1])
     return int(inside.sum())
 
 
@@ -72,9 +138,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", nargs="+", default=["lifted-sgbm", "lifted-sgbm-separable"],
                         help="network presets (each runs its shipped checkpoint)")
+    parser.add_argument("--worlds", nargs="+", default=["office", "random:office:1", "random:office:2"])
     parser.add_argument("--distances", nargs="+", type=float, default=[0.5, 0.8, 1.1, 1.5],
                         help="robot distance before the wall's centre line (m)")
     parser.add_argument("--repeats", type=int, default=3, help="renders per pose (each with its own sensor noise)")
+    parser.add_argument("--min-width", type=float, default=0.6, help="narrowest opening counted (m)")
+    parser.add_argument("--max-width", type=float, default=1.5, help="widest opening counted (m)")
     args = parser.parse_args(argv)
     cfg = load_config()
     grid = cfg.occupancy.grid()
@@ -83,29 +152,38 @@ def main(argv: list[str] | None = None) -> int:
         backends[f"stereovoxelnet {preset}"] = network(preset, "sparse", cfg)[0]
     z_band = (cfg.costmap.obstacle_min_height_m, cfg.costmap.obstacle_max_height_m)
     counts: dict[str, list[int]] = {name: [] for name in backends}
-    rows = []
-    with open_scene("office", cfg) as scene:
-        for door in OFFICE_DOORS:
-            for distance in args.distances:
-                x = (door.x0_m + door.x1_m) / 2
-                scene.robot.reset(Pose2D(x, door.wall_y_m - distance, math.pi / 2))
-                per_render: dict[str, list[int]] = {name: [] for name in backends}
-                for _ in range(args.repeats):
-                    frame = scene.render()
-                    for name, perceiver in backends.items():
-                        pyramid, _ = perceiver.infer(frame, NUM_LEVELS)
-                        per_render[name].append(gap_voxels(pyramid, frame, door, z_band))
-                for name, found in per_render.items():
-                    counts[name] += found
-                rows.append([door.name, f"{distance:.1f}", *(" / ".join(map(str, v)) for v in per_render.values())])
+    by_distance: dict[float, dict[str, list[int]]] = {d: {name: [] for name in backends} for d in args.distances}
+    doors_seen = 0
+    for world in args.worlds:
+        with open_scene(world, cfg) as scene:
+            for door in find_doorways(scene.world.spec.obstacles, args.min_width, args.max_width):
+                if not gap_is_free(scene.world, door, z_band):
+                    continue  # furniture or a crossing wall stands in it: not a passage to score
+                doors_seen += 1
+                for side, distance in itertools.product((1.0, -1.0), args.distances):
+                    xy = np.array(door.centre_xy) - side * distance * door.normal_xy
+                    if float(scene.world.distance_xy(xy[None])[0]) < MIN_POSE_CLEARANCE_M:
+                        continue
+                    facing = side * door.normal_xy
+                    scene.robot.reset(Pose2D(float(xy[0]), float(xy[1]), math.atan2(facing[1], facing[0])))
+                    for _ in range(args.repeats):
+                        frame = scene.render()
+                        for name, perceiver in backends.items():
+                            pyramid, _ = perceiver.infer(frame, NUM_LEVELS)
+                            n = gap_voxels(pyramid, frame, door, z_band)
+                            counts[name].append(n)
+                            by_distance[distance][name].append(n)
     print(f"machine: {machine()}; {load()}")
-    print(f"world office, camera {cfg.camera.width_px}x{cfg.camera.height_px}, 64^3 voxels in the gap's free volume "
-          f"(central {1.0 - 2 * (WALL_HALF_THICKNESS_M + POST_MARGIN_M):.1f} m, +-{GAP_DEPTH_M} m of the wall, "
-          f"{z_band[0]}-{z_band[1]} m high) per render; robot on the door's centre line, facing it, "
+    print(f"worlds {', '.join(args.worlds)}: {doors_seen} doorways {args.min_width}-{args.max_width} m wide; camera "
+          f"{cfg.camera.width_px}x{cfg.camera.height_px}; 64^3 voxels in the gap's free volume (the opening less "
+          f"{POST_MARGIN_M} m at each post, +-{GAP_DEPTH_M} m of the wall line, {z_band[0]}-{z_band[1]} m high); "
           f"{args.repeats} renders per pose")
-    print(markdown_table(["door", "distance (m)", *backends], rows))
+    rows = [(f"{d:.1f}", *(f"{sum(1 for n in v[name] if n > 0)} of {len(v[name])}" for name in backends))
+            for d, v in by_distance.items()]
+    print(markdown_table(["distance (m)", *(f"{name}: closed" for name in backends)], rows))
     print()
-    summary = [(name, f"{sum(1 for n in v if n > 0)} of {len(v)}", f"{np.mean(v):.1f}") for name, v in counts.items()]
+    summary = [(name, f"{sum(1 for n in v if n > 0)} of {len(v)}", f"{np.mean(v):.1f}" if v else "-")
+               for name, v in counts.items()]
     print(markdown_table(["backend", "frames with the gap closed", "mean voxels in the gap"], summary))
     return 0
 
