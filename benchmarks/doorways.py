@@ -151,7 +151,6 @@ def main(argv: list[str] | None = None) -> int:
     for preset in args.models:
         backends[f"stereovoxelnet {preset}"] = network(preset, "sparse", cfg)[0]
     z_band = (cfg.costmap.obstacle_min_height_m, cfg.costmap.obstacle_max_height_m)
-    counts: dict[str, list[int]] = {name: [] for name in backends}
     by_distance: dict[float, dict[str, list[int]]] = {d: {name: [] for name in backends} for d in args.distances}
     doors_seen = 0
     for world in args.worlds:
@@ -170,9 +169,7 @@ def main(argv: list[str] | None = None) -> int:
                         frame = scene.render()
                         for name, perceiver in backends.items():
                             pyramid, _ = perceiver.infer(frame, NUM_LEVELS)
-                            n = gap_voxels(pyramid, frame, door, z_band)
-                            counts[name].append(n)
-                            by_distance[distance][name].append(n)
+                            by_distance[distance][name].append(gap_voxels(pyramid, frame, door, z_band))
     print(f"machine: {machine()}; {load()}")
     print(f"worlds {', '.join(args.worlds)}: {doors_seen} doorways {args.min_width}-{args.max_width} m wide; camera "
           f"{cfg.camera.width_px}x{cfg.camera.height_px}; 64^3 voxels in the gap's free volume (the opening less "
@@ -182,8 +179,9 @@ def main(argv: list[str] | None = None) -> int:
             for d, v in by_distance.items()]
     print(markdown_table(["distance (m)", *(f"{name}: closed" for name in backends)], rows))
     print()
+    every = {name: [n for v in by_distance.values() for n in v[name]] for name in backends}
     summary = [(name, f"{sum(1 for n in v if n > 0)} of {len(v)}", f"{np.mean(v):.1f}" if v else "-")
-               for name, v in counts.items()]
+               for name, v in every.items()]
     print(markdown_table(["backend", "frames with the gap closed", "mean voxels in the gap"], summary))
     return 0
 

@@ -30,6 +30,7 @@ from simnav.errors import ConfigError
 from simnav.perception.metrics import smoothed_iou
 from simnav.perception.sgbm import disparity_to_occupancy, make_matcher, pair_disparity
 from simnav.perception.stereovoxelnet.evidence_matcher import evidence_sgbm_config
+from simnav.perception.stereovoxelnet.lifting import area_averaged_centre
 from simnav.perception.stereovoxelnet.network import fit_to_input
 from simnav.training.data import calib_camera, calib_grid, open_split, subset_indices
 from simnav.training.evaluate import load_frame
@@ -49,12 +50,11 @@ def parse_variant(text: str) -> tuple[int, int]:
 
 
 def averaged_camera(camera: CameraModel, cols: int, rows: int) -> CameraModel:
-    """The camera of the image area-averaged by `cols` along u and `rows` along v (pixel centres move to the
-    averaged blocks' centres, as `StereoVoxelNetConfig.sgbm_rig`)."""
+    """The camera of the image area-averaged by `cols` along u and `rows` along v (as in `sgbm_rig`)."""
     return dataclasses.replace(camera, width_px=camera.width_px // cols, height_px=camera.height_px // rows,
                                fx_px=camera.fx_px / cols, fy_px=camera.fy_px / rows,
-                               cx_px=(camera.cx_px - (cols - 1) / 2) / cols,
-                               cy_px=(camera.cy_px - (rows - 1) / 2) / rows)
+                               cx_px=area_averaged_centre(camera.cx_px, cols),
+                               cy_px=area_averaged_centre(camera.cy_px, rows))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -51,6 +51,14 @@ class PinholeRig:
     baseline_m: float
 
 
+def area_averaged_centre(c_px: float, k: int) -> float:
+    """A pixel coordinate (principal point) in the image area-averaged by k along that axis.
+
+    Pixel i of the k-fold average covers px k i .. k i + k - 1, so its centre is at k i + (k - 1) / 2.
+    """
+    return (c_px - (k - 1) / 2) / k
+
+
 @dataclass
 class VoxelRays:
     """Where voxel centres are seen.

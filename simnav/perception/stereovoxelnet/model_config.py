@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from simnav.config import load_config, spec
-from simnav.perception.stereovoxelnet.lifting import PinholeRig
+from simnav.perception.stereovoxelnet.lifting import PinholeRig, area_averaged_centre
 from simnav.resources import preset_path
 from simnav.voxels import VoxelGridSpec
 
@@ -154,15 +154,14 @@ class StereoVoxelNetConfig:
     def sgbm_rig(self) -> PinholeRig:
         """The camera of the images SGBM's evidence is computed on: the input area-averaged (`EvidenceMatcher`).
 
-        Columns are averaged by k = `sgbm_downsample`, rows by k r (r = `sgbm_row_downsample`). Input pixel i of
-        a k-fold average covers input px k i .. k i + k - 1, so its centre is at k i + (k - 1) / 2 and a principal
-        point c becomes (c - (k - 1) / 2) / k; the focal length of that axis divides by k, the
-        baseline stays.
+        Columns are averaged by k = `sgbm_downsample`, rows by k r (r = `sgbm_row_downsample`): the focal length of
+        an axis divides by its factor, the principal point moves to the averaged pixel centres
+        (`area_averaged_centre`), the baseline stays.
         """
         rig, kx = self.rig(), self.sgbm_downsample
         ky = kx * self.sgbm_row_downsample
         return PinholeRig(rig.width_px // kx, rig.height_px // ky, rig.fx_px / kx, rig.fy_px / ky,
-                          (rig.cx_px - (kx - 1) / 2) / kx, (rig.cy_px - (ky - 1) / 2) / ky, rig.baseline_m)
+                          area_averaged_centre(rig.cx_px, kx), area_averaged_centre(rig.cy_px, ky), rig.baseline_m)
 
     def grid(self) -> VoxelGridSpec:
         """The finest voxel grid this model predicts (camera optical frame)."""

@@ -207,20 +207,21 @@ def prepare_pair(left_rgb: np.ndarray, right_rgb: np.ndarray, config: StereoVoxe
                  ) -> tuple[torch.Tensor, torch.Tensor]:
     """A uint8 (H, W, 3) stereo render -> the normalised (1, 3, h, w) left and right inputs of `config`'s size.
 
-    The same values as `prepare_images` of each eye, made in one pass over both and left channels-last in memory
-    (the layout the lifted network's features run in), so the perceiver's call copies the images once, not three
-    times.
+    The same values as `prepare_images` of each eye, made in one pass over both and channels-last in memory (the
+    layout the lifted network's features run in: `normalize_images` of an array keeps it), so the perceiver's call
+    copies the images once, not three times.
     """
     size = (config.input_width_px, config.input_height_px)
-    pair = torch.from_numpy(np.stack((fit_to_input(left_rgb, size), fit_to_input(right_rgb, size)))).float() / 255.0
-    mean = torch.tensor(IMAGENET_MEAN, dtype=pair.dtype)
-    std = torch.tensor(IMAGENET_STD, dtype=pair.dtype)
-    pair = ((pair - mean) / std).permute(0, 3, 1, 2)
+    pair = normalize_images(np.stack((fit_to_input(left_rgb, size), fit_to_input(right_rgb, size))))
     return pair[:1], pair[1:]
 
 
 def normalize_images(images: np.ndarray | torch.Tensor) -> torch.Tensor:
-    """uint8 (H, W, 3) / (B, H, W, 3) arrays, or float (B, 3, H, W) tensors in [0, 1] -> normalised (B, 3, H, W)."""
+    """uint8 (H, W, 3) / (B, H, W, 3) arrays, or float (B, 3, H, W) tensors in [0, 1] -> normalised (B, 3, H, W).
+
+    An array's result keeps its pixel-major order in memory (channels-last strides: a view, not a copy, of the
+    permuted array's layout); a tensor's keeps the tensor's.
+    """
     if isinstance(images, np.ndarray):
         arr = images[None] if images.ndim == 3 else images
         x = torch.from_numpy(np.ascontiguousarray(arr)).permute(0, 3, 1, 2).float() / 255.0
