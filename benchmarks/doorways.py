@@ -2,15 +2,15 @@
 
 A narrow opening seen from close range is where an imagined obstacle costs a trial: the costmap blocks the gap and
 the planner turns away. In each world (`--worlds`: the shipped `office` and procedural `random:office:N` by
-default) the doorways are found from its walls: two collinear wall boxes (at least 1.5 m high, long and thin) whose
-facing ends are `--min-width`..`--max-width` apart with no wall between them. For each doorway the robot is placed
+default) the doorways `--min-width`..`--max-width` wide are found from its walls (simnav/sim/doorways.py: two
+collinear wall boxes with no wall between their facing ends). For each doorway the robot is placed
 on its centre line, facing it, at each of `--distances` from the wall line, from both sides (a pose whose centre
 is less than 0.3 m from an obstacle is skipped); each backend perceives the frame at full depth, and its occupied
 64^3 voxels are moved into the world frame (`StereoFrame.world_T_cam`). Counted are the voxels whose centre lies
-inside the gap's free volume: the opening less 0.1 m at each post, within 0.1 m of the wall line, and within the
-costmap's obstacle height band (`costmap.obstacle_min_height_m` .. `obstacle_max_height_m`). A doorway with an
-obstacle within half a voxel of that volume (furniture in it, a crossing wall) is left out; a frame counts as closed
-when a backend has at least one voxel there. Each pose is rendered
+inside the gap's free volume (the opening less 0.1 m at each post, within 0.1 m of the wall line) and within the
+costmap's obstacle height band (`costmap.obstacle_min_height_m` .. `obstacle_max_height_m`); a doorway with an
+obstacle near that volume is left out (`free_doorways`). A frame counts as closed when a backend has at least one
+voxel there. Each pose is rendered
 `--repeats` times: the sensor model's noise differs between renders, and whether a network closes a gap turns on it.
 
     python benchmarks/doorways.py [--models lifted-sgbm lifted-sgbm-separable] [--worlds office random:office:1]
@@ -23,7 +23,6 @@ import argparse
 import itertools
 import math
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -35,91 +34,13 @@ from perception import network  # noqa: E402
 from simnav.config import load_config  # noqa: E402
 from simnav.perception.oracle import OraclePerceiver  # noqa: E402
 from simnav.perception.sgbm import SgbmPerceiver  # noqa: E402
+from simnav.sim.doorways import GAP_DEPTH_M, POST_MARGIN_M, Doorway, free_doorways  # noqa: E402
 from simnav.sim.scene import open_scene  # noqa: E402
 from simnav.types import Pose2D  # noqa: E402
 from simnav.voxels import NUM_LEVELS  # noqa: E402
 
-#: A wall box: at least this high (m) and this many times longer than thick.
-WALL_MIN_HEIGHT_M = 1.5
-WALL_MIN_ASPECT = 4.0
-#: Collinear: directions within this sine, centre lines within this offset (m).
-PARALLEL_SIN = 0.01
-COLLINEAR_M = 0.02
-#: Distance kept from each post's face (m): voxels there may be the post itself.
-POST_MARGIN_M = 0.1
-#: Depth of the gap's free volume on each side of the wall's centre line (m).
-GAP_DEPTH_M = 0.1
-#: A doorway whose free volume comes nearer than half of this to an obstacle is not scored (m: a 64^3 voxel).
-VOXEL_M = 0.1
 #: Poses whose centre is nearer than this to an obstacle are skipped (m).
 MIN_POSE_CLEARANCE_M = 0.3
-
-
-@dataclass(frozen=True)
-class Doorway:
-    """An opening between two collinear walls (world frame, metres).
-
-    Attributes:
-        centre_xy: the opening's centre on the wall line.
-        along_xy: unit vector along the wall line.
-        width_m: clear width between the two wall ends.
-    """
-
-    centre_xy: tuple[float, float]
-    along_xy: tuple[float, float]
-    width_m: float
-
-    @property
-    def normal_xy(self) -> np.ndarray:
-        """Unit vector across the wall line."""
-        return np.array([-self.along_xy[1], self.along_xy[0]])
-
-
-def find_doorways(obstacles, min_width_m: float, max_width_m: float) -> list[Doorway]:
-    """The doorways between the wall boxes of `obstacles` (ObstacleSpec), each once."""
-    walls = []
-    for o in obstacles:
-        if o.shape != "box" or o.size_m is None:
-            continue
-        length, thickness, height = o.size_m
-        if height >= WALL_MIN_HEIGHT_M and length >= WALL_MIN_ASPECT * thickness:
-            walls.append((np.array(o.position_m[:2], dtype=float), np.array([math.cos(o.yaw_rad), math.sin(o.yaw_rad)]),
-                          length / 2))
-    doorways = []
-    for (ca, ua, ha), (cb, ub, hb) in itertools.combinations(walls, 2):
-        if abs(ua[0] * ub[1] - ua[1] * ub[0]) > PARALLEL_SIN:
-            continue
-        offset = cb - ca
-        if abs(offset[0] * ua[1] - offset[1] * ua[0]) > COLLINEAR_M:
-            continue
-        t = float(offset @ ua)  # b's centre along a's line
-        a_lo, a_hi, b_lo, b_hi = -ha, ha, t - hb, t + hb
-        lo, hi = (a_hi, b_lo) if t > 0 else (b_hi, a_lo)
-        if not min_width_m <= hi - lo <= max_width_m:
-            continue
-        mid = ca + ua * (lo + hi) / 2
-        if not any(_fills(mid, ua, (hi - lo) / 2, c, u, h) for c, u, h in walls
-                   if not (np.array_equal(c, ca) or np.array_equal(c, cb))):
-            doorways.append(Doorway((float(mid[0]), float(mid[1])), (float(ua[0]), float(ua[1])), hi - lo))
-    return doorways
-
-
-def _fills(mid: np.ndarray, along: np.ndarray, half_gap_m: float, centre: np.ndarray, direction: np.ndarray,
-           half_length_m: float) -> bool:
-    """Whether a wall (centre, direction, half length) lies on the line through `mid` and overlaps the gap."""
-    offset = centre - mid
-    on_line = abs(direction[0] * along[1] - direction[1] * along[0]) <= PARALLEL_SIN and \
-        abs(offset[0] * along[1] - offset[1] * along[0]) <= COLLINEAR_M
-    return on_line and abs(float(offset @ along)) < half_length_m + half_gap_m
-
-
-def gap_is_free(world, door: Doorway, z_band: tuple[float, float]) -> bool:
-    """Whether no obstacle of `world` (BuiltWorld) comes within a voxel of the gap's free volume in the band."""
-    along = np.linspace(-(door.width_m / 2 - POST_MARGIN_M), door.width_m / 2 - POST_MARGIN_M, 15)
-    across = np.linspace(-GAP_DEPTH_M, GAP_DEPTH_M, 5)
-    a, c = np.meshgrid(along, across)
-    points = np.array(door.centre_xy) + a.reshape(-1, 1) * np.array(door.along_xy) + c.reshape(-1, 1) * door.normal_xy
-    return float(world.distance_xy(points, *z_band).min()) > VOXEL_M / 2
 
 
 def gap_voxels(pyramid, frame, door: Doorway, z_band: tuple[float, float]) -> int:
@@ -155,9 +76,8 @@ def main(argv: list[str] | None = None) -> int:
     doors_seen = 0
     for world in args.worlds:
         with open_scene(world, cfg) as scene:
-            for door in find_doorways(scene.world.spec.obstacles, args.min_width, args.max_width):
-                if not gap_is_free(scene.world, door, z_band):
-                    continue  # furniture or a crossing wall stands in it: not a passage to score
+            # A doorway with furniture or a crossing wall in it is not a passage to score.
+            for door in free_doorways(scene.world.spec.obstacles, scene.world, args.min_width, args.max_width, z_band):
                 doors_seen += 1
                 for side, distance in itertools.product((1.0, -1.0), args.distances):
                     xy = np.array(door.centre_xy) - side * distance * door.normal_xy

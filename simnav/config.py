@@ -540,6 +540,11 @@ class DataConfig:
     face_obstacle_prob: float = spec(0.5, ge=0.0, le=1.0, doc="share of poses heading at the nearest obstacle")
     face_jitter_rad: float = spec(0.35, ge=0.0, le=3.2, doc="std of the heading around the obstacle direction")
     min_clearance_m: float = spec(0.05, ge=0.0, doc="least footprint clearance of any pose (m)")
+    doorway_prob: float = spec(0.0, ge=0.0, le=1.0,
+                               doc="share of poses before a doorway, aimed at it (worlds without one: the usual draw)")
+    doorway_width_m: tuple[float, float] = spec((0.6, 1.5), doc="widths of the doorways poses are placed before (m)")
+    doorway_distance_m: tuple[float, float] = spec((0.4, 2.5), doc="distance of such a pose before the wall line (m)")
+    doorway_offset_m: float = spec(0.2, ge=0.0, le=2.0, doc="its offset along the wall, uniform in +- this (m)")
     texture_strength: tuple[float, float] = spec((0.15, 1.0), doc="per-world texture strength range (0..1)")
     keep_texture_strength_prob: float = spec(0.25, ge=0.0, le=1.0, doc="share of worlds keeping their strengths")
     randomize_textures_prob: float = spec(0.75, ge=0.0, le=1.0, doc="share of worlds with new patterns/colours")
@@ -562,6 +567,10 @@ class DataConfig:
             lo, hi = getattr(self, name)
             if not 0.0 <= lo <= hi:
                 raise ValueError(f"{name}: expected 0 <= low <= high, got [{lo}, {hi}]")
+        for name in ("doorway_width_m", "doorway_distance_m"):
+            lo, hi = getattr(self, name)
+            if not 0.0 < lo <= hi:
+                raise ValueError(f"{name}: expected 0 < low <= high, got [{lo}, {hi}]")
         if self.texture_strength[1] > 1.0:
             raise ValueError(f"texture_strength: must lie in 0..1, got {list(self.texture_strength)}")
         if self.near_min_m > self.near_max_m:

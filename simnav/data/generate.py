@@ -63,11 +63,11 @@ from simnav.data.layout import (
 )
 from simnav.data.sampling import (
     WorldPlan,
-    candidate_poses,
     draw_mount,
     draw_sensor,
     num_worlds,
     plan_world,
+    sample_poses,
     sample_rngs,
     world_sample_range,
 )
@@ -81,6 +81,8 @@ log = logging.getLogger(__name__)
 _DATA_SECTIONS = ("seed", "camera", "mount", "sensor", "occupancy", "world", "data")
 # Contact checks per sample before giving up on a world (the distance probes reject nearly all bad poses first).
 _MAX_CONTACT_CHECKS = 64
+# The height band (m) of the footprint probes (BuiltWorld.distance_xy's default): what the robot would touch.
+_ROBOT_BAND_M = (0.0, 0.5)
 # The depth where nothing was hit reads the far plane; anything this close to it is invalid (as visible_occupancy).
 _FAR_FRACTION = 0.999
 
@@ -139,6 +141,9 @@ def generation_settings(cfg: SimnavConfig) -> dict[str, Any]:
     full = to_dict(cfg)
     settings = {k: full[k] for k in _DATA_SECTIONS}
     settings["data"] = {k: v for k, v in settings["data"].items() if k != "num_samples"}
+    if not cfg.data.doorway_prob:
+        # Without doorway poses their settings make no difference: datasets made before they existed resume.
+        settings["data"] = {k: v for k, v in settings["data"].items() if not k.startswith("doorway_")}
     return settings
 
 
@@ -191,6 +196,7 @@ class _WorldSession:
     """A built world in this process's own pybullet client, rendering the samples it owns."""
 
     def __init__(self, cfg: SimnavConfig, plan: WorldPlan) -> None:
+        from simnav.sim.doorways import free_doorways
         from simnav.sim.scene import open_scene
 
         self.cfg = cfg
@@ -200,6 +206,10 @@ class _WorldSession:
                                         randomize_textures=plan.randomize_textures, randomize_lighting=False)
         self.scene = open_scene(plan.source, dataclasses.replace(cfg, seed=plan.scene_seed, world=world_cfg))
         self.grid = cfg.occupancy.grid()
+        d = cfg.data
+        # Doorways with furniture in them are left out: a pose aimed at one would not show a free gap.
+        self.doors = free_doorways(self.scene.world.spec.obstacles, self.scene.world, *d.doorway_width_m,
+                                   _ROBOT_BAND_M) if d.doorway_prob > 0 else []
 
     def close(self) -> None:
         self.scene.close()
@@ -209,7 +219,7 @@ class _WorldSession:
 
         scene = self.scene
         checks = 0
-        for draw in candidate_poses(scene.world, scene.world.spec.bounds_xy, self.cfg.data, rng):
+        for draw in sample_poses(scene.world, scene.world.spec.bounds_xy, self.doors, self.cfg.data, rng):
             scene.robot.reset(draw.pose)
             if not bodies_touching(scene.client, scene.robot.body_id, [scene.world.ground_id]):
                 return draw
@@ -243,7 +253,7 @@ class _WorldSession:
             "world_index": self.plan.index,
             "pose": [draw.pose.x_m, draw.pose.y_m, draw.pose.yaw_rad],
             "clearance_m": draw.clearance_m if np.isfinite(draw.clearance_m) else None,
-            "near_obstacle": draw.near, "facing_obstacle": draw.facing,
+            "near_obstacle": draw.near, "facing_obstacle": draw.facing, "doorway": None if draw.doorway is None else asdict(draw.doorway),
             "mount": {"z_m": mount.z_m, "pitch_rad": mount.pitch_rad},
             "world_T_cam": [float(v) for v in world_T_cam.ravel()],
             "lighting": asdict(lighting), "sensor": asdict(sensor),

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import hashlib
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -20,11 +20,15 @@ from simnav.body import JACKAL
 from simnav.config import CameraMountConfig, DataConfig, SensorConfig
 from simnav.types import Pose2D
 
+if TYPE_CHECKING:  # only for annotations: importing simnav.sim loads pybullet
+    from simnav.sim.doorways import Doorway
+
 # Keeps the footprint inside the navigable bounds (half the diagonal, rounded up).
 _BOUNDS_MARGIN_M = 0.35
 _CANDIDATES_PER_ROUND = 32
 _ROUNDS = 40
 _GRADIENT_STEP_M = 0.05
+_DOORWAY_ROUNDS = 4
 _WORLD_TAG, _SAMPLE_TAG = 0, 1
 _SOURCES = ("cluttered", "corridor", "office", "mesh", "barn")
 
@@ -178,13 +182,15 @@ class PoseDraw:
         pose: the pose in the world frame.
         clearance_m: footprint clearance to the nearest obstacle (m, from the outline probes).
         near: whether it satisfies the near-obstacle band.
-        facing: whether its heading was aimed at the nearest obstacle.
+        facing: whether its heading was aimed at the nearest obstacle (or at a doorway).
+        doorway: the doorway it was placed before and aimed at, or None.
     """
 
     pose: Pose2D
     clearance_m: float
     near: bool
     facing: bool
+    doorway: Doorway | None = None
 
 
 def candidate_poses(world: DistanceField, bounds_xy: tuple[float, float, float, float], cfg: DataConfig,
@@ -222,3 +228,45 @@ def candidate_poses(world: DistanceField, bounds_xy: tuple[float, float, float, 
             elif free[k] and len(fallback) < _CANDIDATES_PER_ROUND:
                 fallback.append(draw)
     yield from fallback
+
+
+def doorway_poses(world: DistanceField, doors: Sequence[Doorway], cfg: DataConfig,
+                  rng: np.random.Generator) -> Iterator[PoseDraw]:
+    """Collision-free poses before the doorways `doors`, aimed at their openings, for one sample.
+
+    Each candidate picks a doorway and a side uniformly, stands `doorway_distance_m` (uniform) before its wall
+    line, offset along the wall by up to `doorway_offset_m`, and heads at the opening's centre (jittered by
+    face_jitter_rad): the frames where a network must see the gap as free. Candidates come in rounds like
+    `candidate_poses`; those with a footprint clearance below min_clearance_m are dropped.
+    """
+    outline = footprint_outline()
+    centres = np.array([d.centre_xy for d in doors])
+    alongs = np.array([d.along_xy for d in doors])
+    normals = np.column_stack([-alongs[:, 1], alongs[:, 0]])
+    for _ in range(_DOORWAY_ROUNDS):
+        k = rng.integers(len(doors), size=_CANDIDATES_PER_ROUND)
+        side = rng.choice([-1.0, 1.0], size=_CANDIDATES_PER_ROUND)
+        distance = rng.uniform(*cfg.doorway_distance_m, _CANDIDATES_PER_ROUND)
+        offset = rng.uniform(-cfg.doorway_offset_m, cfg.doorway_offset_m, _CANDIDATES_PER_ROUND)
+        jitter = rng.normal(0.0, cfg.face_jitter_rad, _CANDIDATES_PER_ROUND)
+        xy = centres[k] + (side * distance)[:, None] * normals[k] + offset[:, None] * alongs[k]
+        to_door = centres[k] - xy
+        yaw = np.angle(np.exp(1j * (np.arctan2(to_door[:, 1], to_door[:, 0]) + jitter)))
+        clearance = footprint_clearance(world, xy, yaw, outline)
+        for j in np.flatnonzero(clearance >= cfg.min_clearance_m):
+            near = bool(cfg.near_min_m <= clearance[j] <= cfg.near_max_m)
+            yield PoseDraw(Pose2D(float(xy[j, 0]), float(xy[j, 1]), float(yaw[j])), float(clearance[j]), near,
+                           facing=True, doorway=doors[int(k[j])])
+
+
+def sample_poses(world: DistanceField, bounds_xy: tuple[float, float, float, float], doors: Sequence[Doorway],
+                 cfg: DataConfig, rng: np.random.Generator) -> Iterator[PoseDraw]:
+    """The candidate poses of one sample: before a doorway with probability doorway_prob, else `candidate_poses`.
+
+    With doorway_prob 0 nothing extra is drawn from `rng`, so datasets made before doorway poses existed are
+    reproduced exactly; a world without doorways (`doors` empty) always takes the usual draw. The usual candidates
+    follow the doorway ones, for a doorway whose every pose is blocked.
+    """
+    if cfg.doorway_prob > 0 and doors and rng.random() < cfg.doorway_prob:
+        yield from doorway_poses(world, doors, cfg, rng)
+    yield from candidate_poses(world, bounds_xy, cfg, rng)

@@ -197,3 +197,46 @@ def test_cli_gen_data_and_verify(tmp_path: Path, capsys: pytest.CaptureFixture) 
     assert "OK, 2 samples" in capsys.readouterr().out
     assert run(["gen-data", "--config", str(TINY), "--out", str(out), "--seed", "5", "--no-progress"]) == 2
     assert "another config" in capsys.readouterr().err
+
+
+def test_doorway_poses_look_through_a_free_opening(tmp_path: Path) -> None:
+    from simnav.sim.doorways import Doorway, free_doorways
+    from simnav.sim.scene import open_scene
+
+    cfg = load_config(SimnavConfig, [TINY, configs_dir() / "data" / "doorways.yaml"],
+                      ["data.num_samples=4", "data.samples_per_world=2", "data.doorway_prob=1.0"])
+    root = tmp_path / "doors"
+    generate_dataset(cfg, root, workers=1)
+    calib = json.loads((root / "calib.json").read_text())
+    fx, cx, width = calib["camera"]["fx_px"], calib["camera"]["cx_px"], calib["image_size_px"][0]
+    seen_through = 0
+    for record in read_manifest(root).values():
+        meta = record.meta
+        assert meta["doorway"] is not None and meta["facing_obstacle"] and meta["clearance_m"] >= cfg.data.min_clearance_m
+        door = meta["doorway"]
+        with open_scene(record.world, cfg) as scene:
+            doors = free_doorways(scene.world.spec.obstacles, scene.world, *cfg.data.doorway_width_m, (0.0, 0.5))
+        assert Doorway(tuple(door["centre_xy"]), tuple(door["along_xy"]), door["width_m"]) in doors
+        assert cfg.data.doorway_width_m[0] <= door["width_m"] <= cfg.data.doorway_width_m[1]
+        world_T_cam = np.array(meta["world_T_cam"]).reshape(4, 4)
+        # The opening's centre at camera height, in the optical frame (z forward, x right).
+        cam = np.linalg.inv(world_T_cam) @ np.array([*door["centre_xy"], world_T_cam[2, 3], 1.0])
+        column = int(round(fx * cam[0] / cam[2] + cx))
+        if cam[2] <= 0 or not 0 <= column < width:
+            continue  # the heading's jitter turned the opening out of view
+        depth = read_png(root / "depth" / f"{record.id}.png", "u16").astype(np.float64) / 1000.0
+        row = depth[:, column]
+        # At camera height the opening's column sees past the wall line: the room behind the doorway.
+        middle = row[len(row) // 2 - 2: len(row) // 2 + 3]
+        assert np.median(middle) > cam[2] + 0.3, (record.id, record.world, middle, cam)
+        seen_through += 1
+    assert seen_through >= 2
+
+
+def test_doorway_settings_change_nothing_while_doorway_poses_are_off() -> None:
+    from simnav.data.generate import config_fingerprint
+
+    base = config_fingerprint(tiny_config())
+    # Datasets made before doorway poses existed keep their fingerprint, so they resume and extend.
+    assert config_fingerprint(tiny_config("data.doorway_distance_m=[0.5,1.0]")) == base
+    assert config_fingerprint(tiny_config("data.doorway_prob=0.5")) != base
