@@ -13,7 +13,8 @@ obstacle near that volume is left out (`free_doorways`). A frame counts as close
 voxel there. Each pose is rendered
 `--repeats` times: the sensor model's noise differs between renders, and whether a network closes a gap turns on it.
 
-    python benchmarks/doorways.py [--models lifted-sgbm lifted-sgbm-separable] [--worlds office random:office:1]
+    python benchmarks/doorways.py [--models lifted-sgbm lifted-sgbm-separable] [--checkpoints PRESET=CKPT ...]
+                                  [--worlds office random:office:1]
                                   [--distances 0.5 0.8 1.1 1.5] [--repeats 3]
 """
 
@@ -59,6 +60,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", nargs="+", default=["lifted-sgbm", "lifted-sgbm-separable"],
                         help="network presets (each runs its shipped checkpoint)")
+    parser.add_argument("--checkpoints", nargs="+", default=[], metavar="PRESET=CKPT",
+                        help="networks of a preset with a checkpoint of your own, beside the shipped ones")
     parser.add_argument("--worlds", nargs="+", default=["office", "random:office:1", "random:office:2"])
     parser.add_argument("--distances", nargs="+", type=float, default=[0.5, 0.8, 1.1, 1.5],
                         help="robot distance before the wall's centre line (m)")
@@ -71,6 +74,11 @@ def main(argv: list[str] | None = None) -> int:
     backends = {"oracle": OraclePerceiver(grid), "sgbm": SgbmPerceiver(grid, cfg.perception.sgbm)}
     for preset in args.models:
         backends[f"stereovoxelnet {preset}"] = network(preset, "sparse", cfg)[0]
+    for item in args.checkpoints:
+        preset, sep, path = item.partition("=")
+        if not sep or not Path(path).is_file():
+            parser.error(f"--checkpoints {item!r}: expected PRESET=CKPT with an existing checkpoint file")
+        backends[f"stereovoxelnet {preset} ({Path(path).name})"] = network(preset, "sparse", cfg, Path(path))[0]
     z_band = (cfg.costmap.obstacle_min_height_m, cfg.costmap.obstacle_max_height_m)
     by_distance: dict[float, dict[str, list[int]]] = {d: {name: [] for name in backends} for d in args.distances}
     doors_seen = 0

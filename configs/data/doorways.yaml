@@ -6,7 +6,7 @@
 #   simnav gen-data --config configs/data/sim.yaml --config configs/data/doorways.yaml --out $DATA/doorways --workers 2
 seed: 11
 data:
-  num_samples: 3000
+  num_samples: 6000
   samples_per_world: 24
   weight_cluttered: 0.0
   weight_corridor: 0.0
