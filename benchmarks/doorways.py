@@ -81,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
         backends[f"stereovoxelnet {preset} ({Path(path).name})"] = network(preset, "sparse", cfg, Path(path))[0]
     z_band = (cfg.costmap.obstacle_min_height_m, cfg.costmap.obstacle_max_height_m)
     by_distance: dict[float, dict[str, list[int]]] = {d: {name: [] for name in backends} for d in args.distances}
+    by_world: dict[str, dict[str, list[int]]] = {w: {name: [] for name in backends} for w in args.worlds}
     doors_seen = 0
     for world in args.worlds:
         with open_scene(world, cfg) as scene:
@@ -97,16 +98,19 @@ def main(argv: list[str] | None = None) -> int:
                         frame = scene.render()
                         for name, perceiver in backends.items():
                             pyramid, _ = perceiver.infer(frame, NUM_LEVELS)
-                            by_distance[distance][name].append(gap_voxels(pyramid, frame, door, z_band))
+                            voxels = gap_voxels(pyramid, frame, door, z_band)
+                            by_distance[distance][name].append(voxels)
+                            by_world[world][name].append(voxels)
     print(f"machine: {machine()}; {load()}")
     print(f"worlds {', '.join(args.worlds)}: {doors_seen} doorways {args.min_width}-{args.max_width} m wide; camera "
           f"{cfg.camera.width_px}x{cfg.camera.height_px}; 64^3 voxels in the gap's free volume (the opening less "
           f"{POST_MARGIN_M} m at each post, +-{GAP_DEPTH_M} m of the wall line, {z_band[0]}-{z_band[1]} m high); "
           f"{args.repeats} renders per pose")
-    rows = [(f"{d:.1f}", *(f"{sum(1 for n in v[name] if n > 0)} of {len(v[name])}" for name in backends))
-            for d, v in by_distance.items()]
-    print(markdown_table(["distance (m)", *(f"{name}: closed" for name in backends)], rows))
-    print()
+    for label, groups in (("distance (m)", {f"{d:.1f}": v for d, v in by_distance.items()}), ("world", by_world)):
+        rows = [(key, *(f"{sum(1 for n in v[name] if n > 0)} of {len(v[name])}" for name in backends))
+                for key, v in groups.items()]
+        print(markdown_table([label, *(f"{name}: closed" for name in backends)], rows))
+        print()
     every = {name: [n for v in by_distance.values() for n in v[name]] for name in backends}
     summary = [(name, f"{sum(1 for n in v if n > 0)} of {len(v)}", f"{np.mean(v):.1f}" if v else "-")
                for name, v in every.items()]

@@ -54,6 +54,10 @@ class TrainingConfig:
     band_y_min_m: float = spec(-0.15, doc="top of the height band in camera y (m, y down): the default costmap "
                                           "band 0.05-0.45 m above the ground under the default 0.30 m camera")
     band_y_max_m: float = spec(0.25, doc="bottom of the height band in camera y (m)")
+    near_weight: float = spec(1.0, ge=1.0, le=100.0,
+                              doc="loss weight of the voxel slabs nearer than near_z_max_m (times band_weight in the "
+                                  "band), 1 for the rest: where an imagined obstacle closes a doorway")
+    near_z_max_m: float = spec(2.0, gt=0.0, doc="far end of the near range in camera z (m)")
     plane_loss_weight: float = spec(0.0, ge=0.0, le=100.0,
                                     doc="weight of the auxiliary cost-volume loss (cross-entropy of the planes "
                                         "against the stored disparity; the lifted architecture: of its "

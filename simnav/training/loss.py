@@ -10,7 +10,8 @@ Two options that make the loss match what the robot needs (`TrainingConfig.iou_r
 - per sample: IoU_l is computed for each sample and averaged, so a frame with few obstacles counts as much as a
   cluttered one (summed over the batch, a few near voxels drown in a wall's hundreds);
 - voxel weights: every sum is weighted, w = band_weight for the voxel rows in the costmap's height band (what the
-  robot can hit), 1 elsewhere.
+  robot can hit), 1 elsewhere; times near_weight for the voxel slabs nearer than near_z_max_m (camera z), where
+  an imagined obstacle closes a doorway and a missed one is hit before the next replan.
 """
 
 from __future__ import annotations
@@ -67,6 +68,23 @@ def band_weights(grid: VoxelGridSpec, y_min_m: float, y_max_m: float, band_weigh
         top = grid.y_min_m + s * torch.arange(g, dtype=torch.float64)
         in_band = (top < y_max_m) & (top + s > y_min_m)
         out.append(torch.where(in_band, band_weight, 1.0).float().reshape(1, 1, g, 1))
+    return tuple(out)
+
+
+def near_weights(grid: VoxelGridSpec, z_max_m: float, near_weight: float) -> tuple[torch.Tensor, ...]:
+    """Per level, (1, 1, 1, g) voxel weights: `near_weight` for the slabs whose z-range starts before `z_max_m`.
+
+    Args:
+        grid: the finest grid (camera optical frame; z forward from the camera).
+        z_max_m: far end of the near range in camera z (m).
+        near_weight: weight of the near slabs; 1 elsewhere.
+    """
+    out = []
+    for level in range(1, NUM_LEVELS + 1):
+        g = grid.level_size(level)
+        s = grid.level_voxel_size_m(level)
+        front = grid.z_min_m + s * torch.arange(g, dtype=torch.float64)
+        out.append(torch.where(front < z_max_m, near_weight, 1.0).float().reshape(1, 1, 1, g))
     return tuple(out)
 
 

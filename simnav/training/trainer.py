@@ -65,7 +65,14 @@ from simnav.training.data import (
     open_split,
     subset_indices,
 )
-from simnav.training.loss import LossOutput, band_weights, octree_iou_loss, plane_loss, plane_targets
+from simnav.training.loss import (
+    LossOutput,
+    band_weights,
+    near_weights,
+    octree_iou_loss,
+    plane_loss,
+    plane_targets,
+)
 from simnav.training.modes import evaluating, set_training_mode
 from simnav.training.plots import plot_training_curves
 from simnav.training.state import (
@@ -155,9 +162,14 @@ def forward_batch(model: StereoVoxelNet, batch: dict[str, Any], device: torch.de
 
 
 def loss_options(cfg: TrainingConfig, grid: VoxelGridSpec) -> dict[str, Any]:
-    """The `octree_iou_loss` keyword arguments of a TrainingConfig: per-sample reduction and band weights."""
-    voxel_weights = (band_weights(grid, cfg.band_y_min_m, cfg.band_y_max_m, cfg.band_weight)
-                     if cfg.band_weight != 1.0 else None)
+    """The `octree_iou_loss` keyword arguments of a TrainingConfig: per-sample reduction, band and near weights."""
+    parts = []
+    if cfg.band_weight != 1.0:
+        parts.append(band_weights(grid, cfg.band_y_min_m, cfg.band_y_max_m, cfg.band_weight))
+    if cfg.near_weight != 1.0:
+        parts.append(near_weights(grid, cfg.near_z_max_m, cfg.near_weight))
+    # Per level, the product of the rows' and the slabs' weights: (1, 1, g, 1) x (1, 1, 1, g) -> (1, 1, g, g).
+    voxel_weights = tuple(map(torch.mul, *parts)) if len(parts) == 2 else (parts[0] if parts else None)
     return {"per_sample": cfg.iou_reduction == "sample", "voxel_weights": voxel_weights}
 
 

@@ -102,6 +102,32 @@ def test_band_weights_weigh_the_rows_the_robot_can_hit() -> None:
     assert float(soft_iou(missed_band, g, weight=weights[3])) < float(soft_iou(missed_high, g, weight=weights[3]))
 
 
+def test_near_weights_make_a_phantom_in_the_near_range_cost_more_than_a_far_one() -> None:
+    import dataclasses
+
+    from simnav.training.config import TrainingConfig
+    from simnav.training.loss import near_weights
+    from simnav.training.trainer import loss_options
+    from simnav.voxels import VoxelGridSpec
+
+    grid = VoxelGridSpec(64, 0.1, -3.2, -6.2, 0.0)
+    weights = near_weights(grid, 2.0, 4.0)
+    assert [w.shape for w in weights] == [(1, 1, 1, g) for g in (8, 16, 32, 64)]
+    assert weights[3].flatten().tolist() == [4.0] * 20 + [1.0] * 44  # 64^3 slabs [0, 0.1) .. [1.9, 2.0)
+    assert weights[0].flatten().tolist() == [4.0] * 3 + [1.0] * 5  # [1.6, 2.4) starts inside the range
+    # With the band weight too, a voxel's weight is the product: near and in the band counts 4 x 2.
+    cfg = dataclasses.replace(TrainingConfig(), band_weight=2.0, near_weight=4.0)
+    combined = loss_options(cfg, grid)["voxel_weights"]
+    assert combined[3].shape == (1, 1, 64, 64)
+    assert combined[3][0, 0, 63, 5] == 8.0 and combined[3][0, 0, 63, 40] == 2.0 and combined[3][0, 0, 0, 5] == 4.0
+    g = torch.zeros(1, 64, 64, 64)
+    g[0, 10:20, 60:64, 30] = 1  # a wall 3 m ahead, in the band
+    near_phantom, far_phantom = g.clone(), g.clone()
+    near_phantom[0, 30, 62, 9] = 1  # an imagined voxel 0.9 m ahead (a doorway closed)
+    far_phantom[0, 30, 62, 50] = 1  # the same 5 m ahead
+    assert float(soft_iou(near_phantom, g, weight=combined[3])) < float(soft_iou(far_phantom, g, weight=combined[3]))
+
+
 def test_two_steps_and_resume_for_one_equal_three_steps(dataset: Path, trained: Path, tmp_path: Path) -> None:
     first = tmp_path / "resumed"
     train(dataset, "tiny", first, fast_config(max_steps=2))
