@@ -78,7 +78,9 @@ def main(argv: list[str] | None = None) -> int:
         preset, sep, path = item.partition("=")
         if not sep or not Path(path).is_file():
             parser.error(f"--checkpoints {item!r}: expected PRESET=CKPT with an existing checkpoint file")
-        backends[f"stereovoxelnet {preset} ({Path(path).name})"] = network(preset, "sparse", cfg, Path(path))[0]
+        # Labelled by the run folder and the file: two candidates named cand.pt stay apart.
+        label = f"stereovoxelnet {preset} ({Path(path).resolve().parent.name}/{Path(path).name})"
+        backends[label] = network(preset, "sparse", cfg, Path(path))[0]
     z_band = (cfg.costmap.obstacle_min_height_m, cfg.costmap.obstacle_max_height_m)
     by_distance: dict[float, dict[str, list[int]]] = {d: {name: [] for name in backends} for d in args.distances}
     by_world: dict[str, dict[str, list[int]]] = {w: {name: [] for name in backends} for w in args.worlds}

@@ -1,5 +1,6 @@
 # The default network, stage P (lifted-sgbm-separable) and stage R (lifted-sgbm-rows: stage P with SGBM's evidence
-# from the pair with its rows averaged 4x, its shipped checkpoint simnav/weights/stereovoxelnet-lifted-sgbm-rows.pt)
+# from the pair with its rows averaged 4x). Its committed results ran stage R's checkpoint as shipped before stage
+# R2 (in the git history of simnav/weights/stereovoxelnet-lifted-sgbm-rows.pt); a rerun runs today's file.
 # in closed loop, on the worlds of barn-lifted-sgbm.yaml: one seed, BARN protocol, every level every tick, every
 # tick scored against the true depth. Device latency on the profile calibrated on the AMD EPYC host
 # (configs/devices/project-machine-epyc.yaml), which has a stage of its own for each shipped preset.
