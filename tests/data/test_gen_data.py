@@ -212,7 +212,8 @@ def test_doorway_poses_look_through_a_free_opening(tmp_path: Path) -> None:
     seen_through = 0
     for record in read_manifest(root).values():
         meta = record.meta
-        assert meta["doorway"] is not None and meta["facing_obstacle"] and meta["clearance_m"] >= cfg.data.min_clearance_m
+        assert meta["doorway"] is not None and meta["facing_obstacle"]
+        assert meta["clearance_m"] >= cfg.data.min_clearance_m
         door = meta["doorway"]
         with open_scene(record.world, cfg) as scene:
             doors = free_doorways(scene.world.spec.obstacles, scene.world, *cfg.data.doorway_width_m, (0.0, 0.5))
