@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     for world in args.worlds:
         with open_scene(world, cfg) as scene:
             # A doorway with furniture or a crossing wall in it is not a passage to score.
-            for door in free_doorways(scene.world.spec.obstacles, scene.world, args.min_width, args.max_width, z_band):
+            for door in free_doorways(scene.world, args.min_width, args.max_width, z_band):
                 doors_seen += 1
                 for side, distance in itertools.product((1.0, -1.0), args.distances):
                     xy = np.array(door.centre_xy) - side * distance * door.normal_xy

@@ -208,8 +208,7 @@ class _WorldSession:
         self.grid = cfg.occupancy.grid()
         d = cfg.data
         # Doorways with furniture in them are left out: a pose aimed at one would not show a free gap.
-        self.doors = free_doorways(self.scene.world.spec.obstacles, self.scene.world, *d.doorway_width_m,
-                                   _ROBOT_BAND_M) if d.doorway_prob > 0 else []
+        self.doors = free_doorways(self.scene.world, *d.doorway_width_m, _ROBOT_BAND_M) if d.doorway_prob > 0 else []
 
     def close(self) -> None:
         self.scene.close()

@@ -242,7 +242,7 @@ def doorway_poses(world: DistanceField, doors: Sequence[Doorway], cfg: DataConfi
     outline = footprint_outline()
     centres = np.array([d.centre_xy for d in doors])
     alongs = np.array([d.along_xy for d in doors])
-    normals = np.column_stack([-alongs[:, 1], alongs[:, 0]])
+    normals = np.array([d.normal_xy for d in doors])
     for _ in range(_DOORWAY_ROUNDS):
         k = rng.integers(len(doors), size=_CANDIDATES_PER_ROUND)
         side = rng.choice([-1.0, 1.0], size=_CANDIDATES_PER_ROUND)

@@ -64,8 +64,16 @@ class ObstacleLike(Protocol):
     size_m: tuple[float, float, float] | None
 
 
-class DistanceField(Protocol):
-    """Planar obstacle distance queries (a BuiltWorld)."""
+class WorldSpecLike(Protocol):
+    """What doorway finding reads of a world's spec (a WorldSpec)."""
+
+    obstacles: tuple[ObstacleLike, ...]
+
+
+class WorldLike(Protocol):
+    """A built world: its spec and planar obstacle distance queries (a BuiltWorld)."""
+
+    spec: WorldSpecLike
 
     def distance_xy(self, points_xy: np.ndarray, z_min_m: float = 0.0, z_max_m: float = 0.5) -> np.ndarray:
         """(N, 2) world points -> (N,) distance to the nearest obstacle footprint reaching into the band (m)."""
@@ -118,7 +126,7 @@ def _fills(mid: np.ndarray, along: np.ndarray, half_gap_m: float, centre: np.nda
     return on_line and abs(float(offset @ along)) < half_length_m + half_gap_m
 
 
-def gap_is_free(world: DistanceField, door: Doorway, z_band: tuple[float, float]) -> bool:
+def gap_is_free(world: WorldLike, door: Doorway, z_band: tuple[float, float]) -> bool:
     """Whether no obstacle of `world` comes within half a voxel of `door`'s free volume in the height band (m)."""
     along = np.linspace(-(door.width_m / 2 - POST_MARGIN_M), door.width_m / 2 - POST_MARGIN_M, 15)
     across = np.linspace(-GAP_DEPTH_M, GAP_DEPTH_M, 5)
@@ -127,7 +135,8 @@ def gap_is_free(world: DistanceField, door: Doorway, z_band: tuple[float, float]
     return float(world.distance_xy(points, *z_band).min()) > VOXEL_M / 2
 
 
-def free_doorways(obstacles: Iterable[ObstacleLike], world: DistanceField, min_width_m: float, max_width_m: float,
-                  z_band: tuple[float, float]) -> list[Doorway]:
-    """The doorways of `find_doorways` whose free volume no obstacle comes near (`gap_is_free`)."""
-    return [door for door in find_doorways(obstacles, min_width_m, max_width_m) if gap_is_free(world, door, z_band)]
+def free_doorways(world: WorldLike, min_width_m: float, max_width_m: float, z_band: tuple[float, float]
+                  ) -> list[Doorway]:
+    """The doorways of `world`'s walls (`find_doorways`) whose free volume no obstacle comes near (`gap_is_free`)."""
+    return [door for door in find_doorways(world.spec.obstacles, min_width_m, max_width_m)
+            if gap_is_free(world, door, z_band)]

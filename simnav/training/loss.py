@@ -16,6 +16,7 @@ Two options that make the loss match what the robot needs (`TrainingConfig.iou_r
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -51,6 +52,30 @@ def soft_iou(pred: torch.Tensor, target: torch.Tensor, per_sample: bool = False,
     return (inter.sum() + 1.0) / (union.sum() + 1.0)
 
 
+def _slab_weights(grid: VoxelGridSpec, axis: int, lo_m: float, hi_m: float, weight: float
+                  ) -> tuple[torch.Tensor, ...]:
+    """Per level, voxel weights along one grid axis: `weight` for the slabs overlapping [lo_m, hi_m), 1 elsewhere.
+
+    Args:
+        grid: the finest grid (camera optical frame).
+        axis: 1 (y, rows: shape (1, 1, g, 1)) or 2 (z, depth: shape (1, 1, 1, g)).
+        lo_m: start of the range along that axis (m).
+        hi_m: end of the range along that axis (m).
+        weight: weight of the overlapping slabs.
+    """
+    out = []
+    shape = [1, 1, 1, 1]
+    for level in range(1, NUM_LEVELS + 1):
+        g = grid.level_size(level)
+        s = grid.level_voxel_size_m(level)
+        start = float(grid.min_m[axis]) + s * torch.arange(g, dtype=torch.float64)
+        inside = (start < hi_m) & (start + s > lo_m)
+        shape[axis + 1] = g
+        out.append(torch.where(inside, weight, 1.0).float().reshape(shape))
+        shape[axis + 1] = 1
+    return tuple(out)
+
+
 def band_weights(grid: VoxelGridSpec, y_min_m: float, y_max_m: float, band_weight: float
                  ) -> tuple[torch.Tensor, ...]:
     """Per level, (1, 1, g, 1) voxel weights: `band_weight` for the rows whose y-range overlaps [y_min, y_max).
@@ -61,14 +86,7 @@ def band_weights(grid: VoxelGridSpec, y_min_m: float, y_max_m: float, band_weigh
         y_max_m: bottom of the band in camera y (m).
         band_weight: weight of the band's rows; 1 elsewhere.
     """
-    out = []
-    for level in range(1, NUM_LEVELS + 1):
-        g = grid.level_size(level)
-        s = grid.level_voxel_size_m(level)
-        top = grid.y_min_m + s * torch.arange(g, dtype=torch.float64)
-        in_band = (top < y_max_m) & (top + s > y_min_m)
-        out.append(torch.where(in_band, band_weight, 1.0).float().reshape(1, 1, g, 1))
-    return tuple(out)
+    return _slab_weights(grid, 1, y_min_m, y_max_m, band_weight)
 
 
 def near_weights(grid: VoxelGridSpec, z_max_m: float, near_weight: float) -> tuple[torch.Tensor, ...]:
@@ -79,13 +97,7 @@ def near_weights(grid: VoxelGridSpec, z_max_m: float, near_weight: float) -> tup
         z_max_m: far end of the near range in camera z (m).
         near_weight: weight of the near slabs; 1 elsewhere.
     """
-    out = []
-    for level in range(1, NUM_LEVELS + 1):
-        g = grid.level_size(level)
-        s = grid.level_voxel_size_m(level)
-        front = grid.z_min_m + s * torch.arange(g, dtype=torch.float64)
-        out.append(torch.where(front < z_max_m, near_weight, 1.0).float().reshape(1, 1, 1, g))
-    return tuple(out)
+    return _slab_weights(grid, 2, -math.inf, z_max_m, near_weight)
 
 
 @dataclass

@@ -26,6 +26,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import dataclasses
+import functools
 import json
 import logging
 import math
@@ -169,7 +170,7 @@ def loss_options(cfg: TrainingConfig, grid: VoxelGridSpec) -> dict[str, Any]:
     if cfg.near_weight != 1.0:
         parts.append(near_weights(grid, cfg.near_z_max_m, cfg.near_weight))
     # Per level, the product of the rows' and the slabs' weights: (1, 1, g, 1) x (1, 1, 1, g) -> (1, 1, g, g).
-    voxel_weights = tuple(map(torch.mul, *parts)) if len(parts) == 2 else (parts[0] if parts else None)
+    voxel_weights = functools.reduce(lambda a, b: tuple(map(torch.mul, a, b)), parts) if parts else None
     return {"per_sample": cfg.iou_reduction == "sample", "voxel_weights": voxel_weights}
 
 

@@ -216,14 +216,14 @@ def test_doorway_poses_look_through_a_free_opening(tmp_path: Path) -> None:
         assert meta["clearance_m"] >= cfg.data.min_clearance_m
         door = meta["doorway"]
         with open_scene(record.world, cfg) as scene:
-            doors = free_doorways(scene.world.spec.obstacles, scene.world, *cfg.data.doorway_width_m, (0.0, 0.5))
+            doors = free_doorways(scene.world, *cfg.data.doorway_width_m, (0.0, 0.5))
         assert Doorway(tuple(door["centre_xy"]), tuple(door["along_xy"]), door["width_m"]) in doors
         assert cfg.data.doorway_width_m[0] <= door["width_m"] <= cfg.data.doorway_width_m[1]
         world_T_cam = np.array(meta["world_T_cam"]).reshape(4, 4)
         # The opening's centre at camera height, in the optical frame (z forward, x right).
         cam = np.linalg.inv(world_T_cam) @ np.array([*door["centre_xy"], world_T_cam[2, 3], 1.0])
-        column = int(round(fx * cam[0] / cam[2] + cx))
-        if cam[2] <= 0 or not 0 <= column < width:
+        column = int(round(fx * cam[0] / cam[2] + cx)) if cam[2] > 0 else -1
+        if not 0 <= column < width:
             continue  # the heading's jitter turned the opening out of view
         depth = read_png(root / "depth" / f"{record.id}.png", "u16").astype(np.float64) / 1000.0
         row = depth[:, column]

@@ -44,9 +44,9 @@ def test_the_gap_between_two_collinear_walls_is_one_doorway() -> None:
 def test_a_wall_across_the_gap_closes_it_and_furniture_in_it_makes_it_unfree(client: int) -> None:
     across = wall_obstacle("shut", (0.0, 1.0), (1.0, 1.0), 0.1, 2.0, SURFACE)
     assert find_doorways((*WALLS, across), 0.6, 1.5) == []
-    assert len(free_doorways(WALLS, _world(WALLS, client), 0.6, 1.5, (0.05, 0.45))) == 1
+    assert len(free_doorways(_world(WALLS, client), 0.6, 1.5, (0.05, 0.45))) == 1
     crate = ObstacleSpec("crate", "box", (0.5, 1.2, 0.2), size_m=(0.3, 0.3, 0.4))
     world = _world((*WALLS, crate), client)
     assert len(find_doorways(world.spec.obstacles, 0.6, 1.5)) == 1
-    assert free_doorways(world.spec.obstacles, world, 0.6, 1.5, (0.05, 0.45)) == []
-    assert len(free_doorways(world.spec.obstacles, world, 0.6, 1.5, (0.5, 1.0))) == 1  # above the crate
+    assert free_doorways(world, 0.6, 1.5, (0.05, 0.45)) == []
+    assert len(free_doorways(world, 0.6, 1.5, (0.5, 1.0))) == 1  # above the crate
