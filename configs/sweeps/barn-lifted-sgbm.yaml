@@ -6,7 +6,8 @@
 #   simnav sweep configs/sweeps/barn-lifted-sgbm.yaml --workers 2
 name: barn-lifted-sgbm
 configs: [../trials/barn.yaml]
-set: [trial.progress=false, early_exit.policy=always-full, trial.score_perception=true,
+# trial.device pins the profile its committed tables ran on (configs/devices/project-machine.yaml).
+set: [trial.device=project-machine, trial.progress=false, early_exit.policy=always-full, trial.score_perception=true,
       perception.backend=stereovoxelnet]
 grid:
   perception.model: [lifted-sgbm]

@@ -11,7 +11,8 @@
 #   simnav sweep configs/sweeps/early-exit-lifted.yaml --workers 2
 name: early-exit-lifted
 configs: [../trials/barn.yaml]
-set: [trial.progress=false, perception.backend=stereovoxelnet, perception.model=lifted, trial.score_perception=true,
+# trial.device pins the profile its committed tables ran on (configs/devices/project-machine.yaml).
+set: [trial.device=project-machine, trial.progress=false, perception.backend=stereovoxelnet, perception.model=lifted, trial.score_perception=true,
       early_exit.refresh_distance_m=0.3, early_exit.refresh_distance_near_m=0.05, early_exit.refresh_yaw_rad=0.05,
       early_exit.max_skip_ticks=5]
 grid:
