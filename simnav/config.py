@@ -368,6 +368,11 @@ class TrialConfig:
     goal_tolerance_m: float | None = spec(None, gt=0.0, doc="success radius (m); None = the world's")
     stuck_time_s: float = spec(15.0, gt=0.0, doc="no progress for this long (s) ends the trial as stuck")
     stuck_progress_m: float = spec(0.25, gt=0.0, doc="progress towards the goal that resets the stuck timer (m)")
+    stuck_progress: str = spec("geodesic", choices=("geodesic", "euclidean"),
+                               doc="how that progress is measured: geodesic = along the shortest path the robot "
+                                   "fits on the true map (driving round a wall towards a door is progress); "
+                                   "euclidean = the straight-line distance to the goal (simnav's rule until "
+                                   "2026-12-21, which ends such a detour as stuck)")
     motion_start_m: float = spec(0.1, ge=0.0, doc="BARN timer starts once the robot has moved this far (m)")
     agent: str = spec("stereo_dwa", doc="a built-in agent (stereo_dwa), a simnav.agents entry point, agents/NAME.py, "
                                         "path/to/file.py[:callable] or module:callable (simnav.agents.loading)")

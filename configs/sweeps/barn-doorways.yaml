@@ -5,7 +5,8 @@
 #   simnav sweep configs/sweeps/barn-doorways.yaml --workers 2
 name: barn-doorways
 configs: [../trials/barn.yaml]
-set: [trial.progress=false, early_exit.policy=always-full, trial.score_perception=true,
+# trial.stuck_progress pins what its committed tables ran with (progress as the straight-line distance).
+set: [trial.stuck_progress=euclidean, trial.progress=false, early_exit.policy=always-full, trial.score_perception=true,
       perception.model=lifted-sgbm-rows, trial.device=project-machine-epyc]
 grid:
   perception.backend: [oracle, sgbm, stereovoxelnet]

@@ -4,8 +4,9 @@
 #   simnav sweep configs/sweeps/barn-lifted-costmap-seeds.yaml --workers 2
 name: barn-lifted-costmap-seeds
 configs: [../trials/barn.yaml]
-# trial.device pins the profile its committed tables ran on (configs/devices/project-machine.yaml).
-set: [trial.device=project-machine, trial.progress=false, early_exit.policy=always-full, trial.score_perception=true,
+# trial.device and trial.stuck_progress pin what its committed tables ran with (the project-machine
+# profile, configs/devices/project-machine.yaml; progress as the straight-line distance to the goal).
+set: [trial.stuck_progress=euclidean, trial.device=project-machine, trial.progress=false, early_exit.policy=always-full, trial.score_perception=true,
       perception.backend=stereovoxelnet, perception.model=lifted]
 grid:
   costmap.occupancy_threshold: [0.3]

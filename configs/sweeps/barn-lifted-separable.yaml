@@ -7,7 +7,8 @@
 #   simnav sweep configs/sweeps/barn-lifted-separable.yaml --workers 2
 name: barn-lifted-separable
 configs: [../trials/barn.yaml]
-set: [trial.progress=false, early_exit.policy=always-full, trial.score_perception=true,
+# trial.stuck_progress pins what its committed tables ran with (progress as the straight-line distance).
+set: [trial.stuck_progress=euclidean, trial.progress=false, early_exit.policy=always-full, trial.score_perception=true,
       perception.backend=stereovoxelnet, trial.device=project-machine-epyc]
 grid:
   perception.model: [lifted-sgbm, lifted-sgbm-separable]

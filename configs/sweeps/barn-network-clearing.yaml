@@ -8,8 +8,9 @@
 name: barn-network-clearing
 configs: [../trials/barn.yaml]
 # The paper network (perception.model=sim), as in the tables of this sweep in docs/results/.
-# trial.device pins the profile its committed tables ran on (configs/devices/project-machine.yaml).
-set: [trial.device=project-machine, perception.model=sim, trial.progress=false, early_exit.policy=always-full, perception.backend=stereovoxelnet,
+# trial.device and trial.stuck_progress pin what its committed tables ran with (the project-machine
+# profile, configs/devices/project-machine.yaml; progress as the straight-line distance to the goal).
+set: [trial.stuck_progress=euclidean, trial.device=project-machine, perception.model=sim, trial.progress=false, early_exit.policy=always-full, perception.backend=stereovoxelnet,
       trial.score_perception=true]
 grid:
   costmap.miss_log_odds: [-0.4, -0.15, -0.05]

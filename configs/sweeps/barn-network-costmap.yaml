@@ -7,8 +7,9 @@
 name: barn-network-costmap
 configs: [../trials/barn.yaml]
 # The paper network (perception.model=sim), as in the tables of this sweep in docs/results/.
-# trial.device pins the profile its committed tables ran on (configs/devices/project-machine.yaml).
-set: [trial.device=project-machine, perception.model=sim, trial.progress=false, early_exit.policy=fixed, perception.backend=stereovoxelnet]
+# trial.device and trial.stuck_progress pin what its committed tables ran with (the project-machine
+# profile, configs/devices/project-machine.yaml; progress as the straight-line distance to the goal).
+set: [trial.stuck_progress=euclidean, trial.device=project-machine, perception.model=sim, trial.progress=false, early_exit.policy=fixed, perception.backend=stereovoxelnet]
 grid:
   early_exit.fixed_level: [3, 4]
   costmap.occupancy_threshold: [0.5, 0.3]

@@ -6,8 +6,9 @@
 name: barn-network
 configs: [../trials/barn.yaml]
 # The paper network (perception.model=sim), as in the tables of this sweep in docs/results/.
-# trial.device pins the profile its committed tables ran on (configs/devices/project-machine.yaml).
-set: [trial.device=project-machine, perception.model=sim, trial.progress=false, early_exit.policy=always-full, trial.score_perception=true]
+# trial.device and trial.stuck_progress pin what its committed tables ran with (the project-machine
+# profile, configs/devices/project-machine.yaml; progress as the straight-line distance to the goal).
+set: [trial.stuck_progress=euclidean, trial.device=project-machine, perception.model=sim, trial.progress=false, early_exit.policy=always-full, trial.score_perception=true]
 grid:
   perception.backend: [stereovoxelnet]
 worlds: [barn:1, barn:14, barn:27, barn:40, barn:53, barn:65, barn:79, barn:92, barn:105, barn:118,

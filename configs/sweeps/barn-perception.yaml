@@ -3,8 +3,9 @@
 #   simnav sweep configs/sweeps/barn-perception.yaml --workers 2
 name: barn-perception
 configs: [../trials/barn.yaml]
-# trial.device pins the profile its committed tables ran on (configs/devices/project-machine.yaml).
-set: [trial.device=project-machine, trial.progress=false, trial.score_perception=true]
+# trial.device and trial.stuck_progress pin what its committed tables ran with (the project-machine
+# profile, configs/devices/project-machine.yaml; progress as the straight-line distance to the goal).
+set: [trial.stuck_progress=euclidean, trial.device=project-machine, trial.progress=false, trial.score_perception=true]
 grid:
   perception.backend: [oracle, sgbm]
 worlds: [barn:1, barn:14, barn:27, barn:40, barn:53, barn:65, barn:79, barn:92, barn:105, barn:118,

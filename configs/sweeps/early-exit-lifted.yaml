@@ -11,8 +11,9 @@
 #   simnav sweep configs/sweeps/early-exit-lifted.yaml --workers 2
 name: early-exit-lifted
 configs: [../trials/barn.yaml]
-# trial.device pins the profile its committed tables ran on (configs/devices/project-machine.yaml).
-set: [trial.device=project-machine, trial.progress=false, perception.backend=stereovoxelnet, perception.model=lifted, trial.score_perception=true,
+# trial.device and trial.stuck_progress pin what its committed tables ran with (the project-machine
+# profile, configs/devices/project-machine.yaml; progress as the straight-line distance to the goal).
+set: [trial.stuck_progress=euclidean, trial.device=project-machine, trial.progress=false, perception.backend=stereovoxelnet, perception.model=lifted, trial.score_perception=true,
       early_exit.refresh_distance_m=0.3, early_exit.refresh_distance_near_m=0.05, early_exit.refresh_yaw_rad=0.05,
       early_exit.max_skip_ticks=5]
 grid:

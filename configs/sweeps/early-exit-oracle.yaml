@@ -7,8 +7,9 @@
 #   simnav sweep configs/sweeps/early-exit-oracle.yaml --workers 2
 name: early-exit-oracle
 configs: [../trials/barn.yaml]
-# trial.device pins the profile its committed tables ran on (configs/devices/project-machine.yaml).
-set: [trial.device=project-machine, trial.progress=false, perception.backend=oracle, early_exit.refresh_distance_near_m=0.1,
+# trial.device and trial.stuck_progress pin what its committed tables ran with (the project-machine
+# profile, configs/devices/project-machine.yaml; progress as the straight-line distance to the goal).
+set: [trial.stuck_progress=euclidean, trial.device=project-machine, trial.progress=false, perception.backend=oracle, early_exit.refresh_distance_near_m=0.1,
       early_exit.refresh_yaw_rad=0.1, early_exit.max_skip_ticks=10]
 grid:
   early_exit.policy: [always-full, motion]

@@ -7,7 +7,8 @@
 #   simnav sweep configs/sweeps/early-exit-rows.yaml --workers 2      (180 trials; resumable)
 name: early-exit-rows
 configs: [../trials/barn.yaml]
-set: [trial.progress=false, perception.backend=stereovoxelnet, perception.model=lifted-sgbm-rows,
+# trial.stuck_progress pins what its committed tables ran with (progress as the straight-line distance).
+set: [trial.stuck_progress=euclidean, trial.progress=false, perception.backend=stereovoxelnet, perception.model=lifted-sgbm-rows,
       trial.device=project-machine-epyc, trial.score_perception=true, early_exit.refresh_distance_m=0.3,
       early_exit.refresh_distance_near_m=0.05, early_exit.refresh_yaw_rad=0.05, early_exit.max_skip_ticks=5]
 grid:

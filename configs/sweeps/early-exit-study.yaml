@@ -12,8 +12,9 @@
 name: early-exit-study
 configs: [../trials/barn.yaml]
 # The paper network (perception.model=sim), as in the tables of this sweep in docs/results/.
-# trial.device pins the profile its committed tables ran on (configs/devices/project-machine.yaml).
-set: [trial.device=project-machine, perception.model=sim, trial.progress=false, perception.backend=stereovoxelnet, early_exit.skip_ticks_when_clear=2,
+# trial.device and trial.stuck_progress pin what its committed tables ran with (the project-machine
+# profile, configs/devices/project-machine.yaml; progress as the straight-line distance to the goal).
+set: [trial.stuck_progress=euclidean, trial.device=project-machine, perception.model=sim, trial.progress=false, perception.backend=stereovoxelnet, early_exit.skip_ticks_when_clear=2,
       early_exit.refresh_distance_near_m=0.1, early_exit.refresh_yaw_rad=0.1, early_exit.max_skip_ticks=10]
 grid:
   early_exit.policy: [always-full, paper, motion]

@@ -5,6 +5,11 @@ an agent computes a command; the command takes effect after the latency model's 
 measured wall time of perception + planning), and until then the previous command stays on. An agent that
 is still busy when the next tick comes skips that tick (the frame is dropped), as a real compute-bound robot
 does. Physics runs at an integer multiple of the control rate.
+
+Endings, checked every physics step: `goal` (within the success radius), `collision` (with
+`trial.end_on_collision`), `stuck` (no `trial.stuck_progress_m` of progress towards the goal for
+`trial.stuck_time_s`; by default progress is measured along the shortest feasible path on the true map,
+`trial.stuck_progress`, so a detour round a wall to a door counts), `timeout`.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ from simnav.trials.latency import CommandSchedule, LatencyModel
 from simnav.trials.metrics import TrialSummary, polyline_length
 from simnav.trials.perception_score import score_perception
 from simnav.trials.records import StepRecord, StepWriter
+from simnav.trials.shortest_path import Extent, GoalDistanceField, goal_distance_field, ground_truth_grid
 from simnav.trials.video import TrialVideo
 from simnav.types import CollisionEvent, Odometry, Pose2D, StereoFrame
 
@@ -53,7 +59,8 @@ class TrialLoop:
     """
 
     def __init__(self, scene: Scene, cfg: SimnavConfig, writer: StepWriter | None = None,
-                 video: TrialVideo | None = None) -> None:
+                 video: TrialVideo | None = None,
+                 ground_truth: tuple[np.ndarray, Extent] | None = None) -> None:
         self.scene, self.cfg, self.writer, self.video = scene, cfg, writer, video
         spec = scene.world.spec
         self.goal = np.asarray(spec.goal_xy, dtype=float)
@@ -78,6 +85,19 @@ class TrialLoop:
         self.goal_time: float | None = None
         self.best_goal_distance = math.inf
         self.last_progress_time = 0.0
+        self.progress_field = self._progress_field(ground_truth)
+
+    def _progress_field(self, ground_truth: tuple[np.ndarray, Extent] | None) -> GoalDistanceField | None:
+        """The geodesic field the stuck rule measures progress on (`trial.stuck_progress`), or None: Euclidean.
+
+        `ground_truth`: the world's obstacle grid and extent where the caller has rasterised it already.
+        Euclidean also where no feasible path joins start and goal (the field would be infinite everywhere).
+        """
+        if self.cfg.trial.stuck_progress != "geodesic":
+            return None
+        spec = self.scene.world.spec
+        obstacles, extent = ground_truth or ground_truth_grid(self.scene.world.distance_xy, spec.bounds_xy)
+        return goal_distance_field(obstacles, extent, spec.goal_xy, self.tolerance, self.start)
 
     @property
     def now(self) -> float:
@@ -179,8 +199,9 @@ class TrialLoop:
             return "goal"
         if new_events and self.cfg.trial.end_on_collision:
             return "collision"
-        if goal_distance < self.best_goal_distance - self.cfg.trial.stuck_progress_m:
-            self.best_goal_distance = goal_distance
+        progress_distance = goal_distance if self.progress_field is None else self.progress_field.at(x, y)
+        if progress_distance < self.best_goal_distance - self.cfg.trial.stuck_progress_m:
+            self.best_goal_distance = progress_distance
             self.last_progress_time = now
         if now - self.last_progress_time >= self.cfg.trial.stuck_time_s:
             return "stuck"

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import io
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
@@ -23,18 +23,6 @@ def save_figure(fig: plt.Figure, path: Path) -> None:
     fig.savefig(buffer, format="png")
     plt.close(fig)
     atomic_write_bytes(path, buffer.getvalue())
-
-
-def ground_truth_grid(distance_xy: Callable[[np.ndarray], np.ndarray], bounds_xy: tuple[float, float, float, float],
-                      resolution_m: float = 0.05) -> tuple[np.ndarray, tuple[float, float, float, float]]:
-    """Rasterise obstacle footprints: (rows = y, cols = x) bool grid and its extent (xmin, xmax, ymin, ymax)."""
-    xmin, ymin, xmax, ymax = bounds_xy
-    xs = np.arange(xmin, xmax + resolution_m, resolution_m)
-    ys = np.arange(ymin, ymax + resolution_m, resolution_m)
-    gx, gy = np.meshgrid(xs, ys)
-    occupied = distance_xy(np.stack([gx.ravel(), gy.ravel()], axis=1)).reshape(gy.shape) <= 0.0
-    half = resolution_m / 2
-    return occupied, (xs[0] - half, xs[-1] + half, ys[0] - half, ys[-1] + half)
 
 
 def plot_trajectory(path: Path, records: Sequence[StepRecord], obstacles: np.ndarray,

@@ -30,9 +30,9 @@ from simnav.sim.world_spec import WorldSpec
 from simnav.trials.latency import LatencyModel
 from simnav.trials.loop import TrialLoop
 from simnav.trials.metrics import TrialLabels, TrialMetrics, trial_metrics
-from simnav.trials.plots import ground_truth_grid, plot_compute, plot_trajectory
+from simnav.trials.plots import plot_compute, plot_trajectory
 from simnav.trials.records import StepWriter
-from simnav.trials.shortest_path import shortest_path_length
+from simnav.trials.shortest_path import ground_truth_grid, shortest_path_length
 from simnav.trials.video import TrialVideo
 from simnav.types import Pose2D
 
@@ -149,7 +149,7 @@ def _run_into(spec: WorldSpec, cfg: SimnavConfig, out_dir: Path, video: bool, ag
         save_config(cfg, out_dir / "config.yaml")
         writer = StepWriter(out_dir / "steps.csv")
         clip = TrialVideo(out_dir / "trial.mp4", cfg.trial.control_rate_hz, obstacles, extent) if video else None
-        loop = TrialLoop(scene, cfg, writer, clip)
+        loop = TrialLoop(scene, cfg, writer, clip, (obstacles, extent))
         agent.reset(loop.start, spec.goal_xy)
         message = ""
         wall_start = time.perf_counter()
