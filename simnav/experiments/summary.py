@@ -165,16 +165,24 @@ def plot_compute_vs_safety(rows: Sequence[TrialRow], path: Path) -> None:
             (axes[1], collisions, [c.collisions[1:] for c in configs], "collisions per trial", False)):
         ax.errorbar(x, y, xerr=x_err, yerr=_error_bars(y, bounds), fmt="o", color="tab:blue", ecolor="0.6",
                     elinewidth=1, capsize=2, label="mean, 95% interval")
-        for (xi, yi, c), rank in zip(zip(x, y, configs, strict=True), _label_ranks(x, y), strict=True):
-            # Points close together get their labels stacked instead of printed over each other.
-            ax.annotate(c.config_id, (xi, yi), fontsize=7, xytext=(4, 4 + 9 * rank), textcoords="offset points")
+        if better_high:
+            ax.set_ylim(-0.05, 1.05)
+        # Labels that would overlap get stacked instead of printed over each other, judged on the drawn axes: a
+        # label is about 0.6 em a character wide, a row LABEL_ROW_PT high.
+        box = ax.get_window_extent()
+        data_per_pt_x = np.ptp(ax.get_xlim()) / box.width * fig.dpi / 72
+        data_per_pt_y = np.ptp(ax.get_ylim()) / box.height * fig.dpi / 72
+        widths = np.array([(LABEL_OFFSET_PT + 0.6 * LABEL_FONT_PT * len(c.config_id)) * data_per_pt_x
+                           for c in configs])
+        ranks = _label_ranks(x, y, widths, LABEL_ROW_PT * data_per_pt_y)
+        for (xi, yi, c), rank in zip(zip(x, y, configs, strict=True), ranks, strict=True):
+            ax.annotate(c.config_id, (xi, yi), fontsize=LABEL_FONT_PT,
+                        xytext=(LABEL_OFFSET_PT, LABEL_OFFSET_PT + LABEL_ROW_PT * rank), textcoords="offset points")
         front = pareto_front(x, y if better_high else -y)
         order = front[np.argsort(x[front])]
         ax.plot(x[order], y[order], "-o", color="tab:red", lw=1, ms=4, label="Pareto front", zorder=3)
         ax.set_xlabel("perception GMAC per simulated second")
         ax.set_ylabel(label)
-        if better_high:
-            ax.set_ylim(-0.05, 1.05)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
@@ -188,20 +196,31 @@ def _error_bars(values: np.ndarray, bounds: Sequence[Sequence[float]]) -> np.nda
     return np.nan_to_num(np.vstack([values - lo, hi - values]).clip(min=0.0))
 
 
-def _label_ranks(x: np.ndarray, y: np.ndarray) -> list[int]:
-    """For each point, how many earlier points lie within 8% of the axis ranges of it (its label's row)."""
-    span_x, span_y = _span(x), _span(y)
-    ranks = []
+#: Point labels: font size, offset from the point and the height of a row of stacked labels (pt).
+LABEL_FONT_PT = 7
+LABEL_OFFSET_PT = 4
+LABEL_ROW_PT = 9
+
+
+def _label_ranks(x: np.ndarray, y: np.ndarray, widths: np.ndarray, row_height: float) -> list[int]:
+    """For each point, the row above it where its label overlaps no earlier point's label.
+
+    Args:
+        x: (N,) the points' x (data units); each label starts at its point and runs right.
+        y: (N,) the points' y (data units).
+        widths: (N,) each label's width (data units of x).
+        row_height: the height of a label row (data units of y).
+    """
+    ranks: list[int] = []
     for i in range(len(x)):
-        near = [j for j in range(i) if abs(x[j] - x[i]) < 0.08 * span_x and abs(y[j] - y[i]) < 0.08 * span_y]
-        ranks.append(len(near))
+        overlapping = [j for j in range(i) if x[j] < x[i] + widths[i] and x[i] < x[j] + widths[j]]
+        rank = 0
+        # Rows are whole multiples of row_height: two labels clash when their rows' bottoms are under a row apart.
+        while any(abs(y[j] + ranks[j] * row_height - (y[i] + rank * row_height)) < 0.999 * row_height
+                  for j in overlapping):
+            rank += 1
+        ranks.append(rank)
     return ranks
-
-
-def _span(values: np.ndarray) -> float:
-    """The spread (largest minus smallest) of the finite values; 1 when there is none."""
-    finite = values[np.isfinite(values)]
-    return float(finite.max() - finite.min()) if finite.size and finite.max() > finite.min() else 1.0
 
 
 def pareto_front(cost: np.ndarray, benefit: np.ndarray) -> np.ndarray:

@@ -2,8 +2,10 @@
 
 import csv
 
+import numpy as np
+
 from simnav.experiments.rows import COLUMNS, TrialRow
-from simnav.experiments.summary import summary_markdown, write_summary
+from simnav.experiments.summary import _label_ranks, summary_markdown, write_summary
 
 
 def _row(config_id: str, **scores) -> TrialRow:
@@ -34,3 +36,11 @@ def test_summary_csv_keeps_its_columns_and_leaves_missing_figures_empty(tmp_path
     assert rows[0]["success"] == "True" and rows[0]["barn_score"] == "" and rows[0]["spl"] == "0.9"
     assert rows[1]["outcome"] == "failed" and rows[1]["success"] == "" and rows[1]["message"] == "RuntimeError: boom"
     assert "b / w / seed 1: RuntimeError: boom" in (tmp_path / "summary.md").read_text()
+
+
+def test_labels_of_points_whose_labels_would_overlap_are_stacked_and_others_stay_beside_their_point():
+    # Two policies at the same success 0.2 apart in compute, their labels 0.5 wide: the second goes one row up; a
+    # third far to the left keeps the first row, and a fourth above the first pair's labels needs no row of its own.
+    x = np.array([3.5, 3.3, 1.5, 3.4])
+    y = np.array([1.0, 1.0, 1.0, 1.3])
+    assert _label_ranks(x, y, widths=np.full(4, 0.5), row_height=0.05) == [0, 1, 0, 0]
