@@ -224,12 +224,20 @@ def normalize_images(images: np.ndarray | torch.Tensor) -> torch.Tensor:
     """
     if isinstance(images, np.ndarray):
         arr = images[None] if images.ndim == 3 else images
-        x = torch.from_numpy(np.ascontiguousarray(arr)).permute(0, 3, 1, 2).float() / 255.0
-    else:
-        x = images.float()
-    mean = torch.tensor(IMAGENET_MEAN, dtype=x.dtype).view(1, 3, 1, 1)
-    std = torch.tensor(IMAGENET_STD, dtype=x.dtype).view(1, 3, 1, 1)
+        x = torch.from_numpy(np.ascontiguousarray(arr)).permute(0, 3, 1, 2).float()
+        mean, std = _imagenet_stats(x.dtype)
+        # In place on the fresh float copy: the same operations and values as below, without three more
+        # full-size tensors per call (the perceiver's preprocessing stage).
+        return x.div_(255.0).sub_(mean).div_(std)
+    x = images.float()
+    mean, std = _imagenet_stats(x.dtype)
     return (x - mean) / std
+
+
+def _imagenet_stats(dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:
+    """The normalisation's (1, 3, 1, 1) mean and std."""
+    return (torch.tensor(IMAGENET_MEAN, dtype=dtype).view(1, 3, 1, 1),
+            torch.tensor(IMAGENET_STD, dtype=dtype).view(1, 3, 1, 1))
 
 
 #: Either architecture: both take (left, right, max_level, masks) and return a NetworkOutput.
