@@ -194,7 +194,7 @@ RUNTIME_FIELDS = ("decoder", "threshold", "channels_last")
 #: Model config fields that, turned on, add a branch whose output starts at zero, and that branch's weights: the
 #: weights of a model without it start a run with it (`--init`) as the same function, the branch at zero.
 GROWTH_FIELDS = {"half_context": "features.half_context.", "level3_half_lift": "fine_lift3.",
-                 "sgbm_evidence": "sgbm_evidence"}
+                 "sgbm_evidence": "sgbm_evidence", "sgbm_free_space": "sgbm_free"}
 #: Model config fields that move where the lifted network samples (or on which image SGBM's evidence is matched),
 #: not the shapes of its weights: weights made with one value start a run with another (`--init`; the run
 #: fine-tunes them to it), but a run resumes only as it began.

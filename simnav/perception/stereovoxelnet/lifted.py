@@ -65,6 +65,12 @@ from simnav.perception.stereovoxelnet.evidence import (
     point_counts,
     pooled_counts,
 )
+from simnav.perception.stereovoxelnet.free_space import (
+    FREE_SPACE_CHANNELS,
+    face_disparities,
+    face_taps,
+    free_space_features,
+)
 from simnav.perception.stereovoxelnet.lifting import (
     GEOMETRY_CHANNELS,
     bilinear_taps,
@@ -306,6 +312,8 @@ class LiftedStereoNet(nn.Module):
         self.fine_lift3 = ZeroStartBranch(lifted_in) if config.level3_half_lift else None
         self.sgbm_evidence3 = ZeroStartBranch(EVIDENCE_CHANNELS) if config.sgbm_evidence else None
         self.sgbm_evidence4 = ZeroStartBranch(EVIDENCE_CHANNELS) if config.sgbm_evidence else None
+        self.sgbm_free3 = ZeroStartBranch(FREE_SPACE_CHANNELS) if config.sgbm_free_space else None
+        self.sgbm_free4 = ZeroStartBranch(FREE_SPACE_CHANNELS) if config.sgbm_free_space else None
         self.level1 = nn.Sequential(conv3_bn_relu(HIDDEN, HIDDEN), conv3_bn_relu(HIDDEN, HIDDEN))
         self.head1 = nn.Conv3d(HIDDEN, 1, 1)
         self.level2 = nn.Sequential(conv3_bn_relu(2 * HIDDEN, HIDDEN), conv3_bn_relu(HIDDEN, HIDDEN))
@@ -316,7 +324,7 @@ class LiftedStereoNet(nn.Module):
         self.planes = tuple(range(MATCH_PLANES))
         init_weights(self)
         self.features.zero_half_context()
-        for branch in (self.fine_lift3, self.sgbm_evidence3, self.sgbm_evidence4):
+        for branch in (self.fine_lift3, self.sgbm_evidence3, self.sgbm_evidence4, self.sgbm_free3, self.sgbm_free4):
             if branch is not None:
                 branch.zero_output()
         for head in (self.head1, self.head2, self.level3.head, self.level4.head):
@@ -397,6 +405,17 @@ class LiftedStereoNet(nn.Module):
             fx, fy = cfg.sgbm_rig().fx_px, cfg.sgbm_rig().fy_px
             self.register_buffer("face_px3", face_pixels(z3, grid.level_voxel_size_m(3), fx, fy), persistent=False)
             self.register_buffer("face_px4", face_pixels(z4, grid.level_voxel_size_m(4), fx, fy), persistent=False)
+        if cfg.sgbm_free_space:
+            # The sample pixels of every voxel's face in SGBM's image, and its faces' disparities: 32^3 in the order
+            # of index3, 64^3 every voxel (sites are looked up by flat index).
+            for level, suffix, pick in ((3, "3", self.index3), (4, "4", None)):
+                centres = torch.from_numpy(grid.centres(level)).reshape(-1, 3).float()
+                centres = centres if pick is None else centres[pick]
+                size = grid.level_voxel_size_m(level)
+                near, far = face_disparities(centres[:, 2], size, cfg.sgbm_rig())
+                self.register_buffer(f"free_taps{suffix}", face_taps(centres, size, cfg.sgbm_rig()), persistent=False)
+                self.register_buffer(f"free_near{suffix}", near, persistent=False)
+                self.register_buffer(f"free_far{suffix}", far, persistent=False)
 
     def _weights_channels_last(self) -> None:
         for m in self.features.modules():
@@ -477,19 +496,21 @@ class LiftedStereoNet(nn.Module):
                         raise ValueError(f"expected {b} disparity maps, got {disparity.shape[0]}")
                     counts4 = point_counts(disparity, self.config.sgbm_rig(), self.config.grid(), sink)
                     counts3 = pooled_counts(counts4, self.config.grid().level_size(4))
-                volume = self._lift_level3(quarter[:b], quarter[b:], sink, counts3)
+                volume = self._lift_level3(quarter[:b], quarter[b:], sink, counts3, disparity)
                 stage_ms["lifting"] = (time.perf_counter() - t0) * 1e3
-            probs, active = self._decode(volume, half[:b], half[b:], max_level, masks, sink, stage_ms, counts4)
+            probs, active = self._decode(volume, half[:b], half[b:], max_level, masks, sink, stage_ms, counts4,
+                                         disparity)
         matching = matching_volume(quarter[:b], quarter[b:], len(self.planes)) if keep_cost_volume else None
         return NetworkOutput(probs, dict(sink.macs), stage_ms, active, len(probs), matching)
 
     def _lift_level3(self, left: torch.Tensor, right: torch.Tensor, sink: MacSink,
-                     counts3: torch.Tensor | None = None) -> torch.Tensor:
+                     counts3: torch.Tensor | None = None, disparity: torch.Tensor | None = None) -> torch.Tensor:
         """(B, 32, h, w) quarter maps -> E3 (B, HIDDEN, g3, g3, g3), the embedded matching of every voxel in view.
 
         E3 is 0 outside the field of view, and channels-last in memory (strides of a (B, g3, g3, g3, HIDDEN) array).
 
-        `counts3` (B, g3^3): SGBM points per 32^3 voxel, with `sgbm_evidence`.
+        `counts3` (B, g3^3): SGBM points per 32^3 voxel, with `sgbm_evidence`; `disparity`: SGBM's map (`forward`),
+        read with `sgbm_free_space`.
         """
         b = left.shape[0]
         n = self.index3.shape[0]
@@ -501,6 +522,11 @@ class LiftedStereoNet(nn.Module):
         if counts3 is not None:
             evidence = evidence_features(counts3[:, self.index3].reshape(-1), self.face_px3.repeat(b))
             emb = emb + self.sgbm_evidence3(evidence)
+        if self.sgbm_free3 is not None and disparity is not None:
+            batch = torch.arange(b, device=emb.device).repeat_interleave(n)
+            free = free_space_features(disparity, batch, self.free_taps3.repeat(b, 1), self.free_near3.repeat(b),
+                                       self.free_far3.repeat(b), sink)
+            emb = emb + self.sgbm_free3(free)
         g = self.config.grid().level_size(3)
         # Channels last in memory: the scatter writes whole rows, and the pooling and the 32^3 sites' gather read them
         # (docs/results/lifted-network.md, "Faster decoding").
@@ -538,7 +564,8 @@ class LiftedStereoNet(nn.Module):
 
     def _decode(self, volume: torch.Tensor, half_left: torch.Tensor, half_right: torch.Tensor, max_level: int,
                 masks: Sequence[torch.Tensor] | None, sink: MacSink, stage_ms: dict[str, float],
-                counts4: torch.Tensor | None = None) -> tuple[tuple[torch.Tensor, ...], tuple[int, ...]]:
+                counts4: torch.Tensor | None = None, disparity: torch.Tensor | None = None
+                ) -> tuple[tuple[torch.Tensor, ...], tuple[int, ...]]:
         b = volume.shape[0]
         probs: list[torch.Tensor] = []
         active: list[int] = []
@@ -573,10 +600,14 @@ class LiftedStereoNet(nn.Module):
                         own = own + self.fine_lift3(self._lift_sites(half_left, half_right, sites, 3, "3h", sink))
                 else:
                     own = self.embed4(self._lift_sites(half_left, half_right, sites, 4, "4", sink))
+                    flat = (sites[:, 1] * g + sites[:, 2]) * g + sites[:, 3]
                     if counts4 is not None:
-                        flat = (sites[:, 1] * g + sites[:, 2]) * g + sites[:, 3]
                         own = own + self.sgbm_evidence4(evidence_features(counts4[sites[:, 0], flat],
                                                                           self.face_px4[flat]))
+                    if self.sgbm_free4 is not None and disparity is not None:
+                        own = own + self.sgbm_free4(free_space_features(
+                            disparity, sites[:, 0], self.free_taps4[flat], self.free_near4[flat],
+                            self.free_far4[flat], sink))
                 feats = torch.cat((own, up.repeat_interleave(8, dim=0)), dim=1)
                 block = self.level3 if level == 3 else self.level4
                 h, logits = block(SparseVoxels(sites, feats, b, g), sink)

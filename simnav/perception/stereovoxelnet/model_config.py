@@ -89,6 +89,10 @@ class StereoVoxelNetConfig:
                                           "per voxel (count and face coverage) to the 32^3 lifting and the 64^3 "
                                           "sites, through branches that start at zero (simnav.perception."
                                           "stereovoxelnet.evidence)")
+    sgbm_free_space: bool = spec(False, doc="lifted with sgbm_evidence: each voxel also gets, from SGBM's disparity "
+                                            "map, the share of its face where SGBM saw a surface beyond it (free "
+                                            "space) and in front of it (hidden), through branches that start at "
+                                            "zero (simnav.perception.stereovoxelnet.free_space)")
     separable_features: bool = spec(False, doc="lifted: the 2D feature extractor's same-size 3x3 convs (the stem's "
                                                 "second and the residual body's four) are depthwise-separable "
                                                 "(stereovoxelnet.lifted.conv3x3_bn); trained by distillation from "
@@ -112,6 +116,9 @@ class StereoVoxelNetConfig:
             if self.input_width_px % self.sgbm_downsample or self.input_height_px % self.sgbm_downsample:
                 raise ValueError(f"sgbm_downsample {self.sgbm_downsample} must divide the input size "
                                  f"{self.input_width_px}x{self.input_height_px} px")
+        if self.sgbm_free_space and not self.sgbm_evidence:
+            raise ValueError("sgbm_free_space reads SGBM's evidence; set sgbm_evidence: true or leave "
+                             "sgbm_free_space false")
         if self.sgbm_row_downsample > 1:
             if not self.sgbm_evidence:
                 raise ValueError("sgbm_row_downsample applies to SGBM's evidence; set sgbm_evidence: true or leave "
