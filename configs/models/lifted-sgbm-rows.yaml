@@ -6,7 +6,8 @@
 #   docs/results/lifted-network.md, stage R).
 # Its weights start from lifted-sgbm-separable's shipped checkpoint and are fine-tuned on the new evidence
 # (simnav train --model lifted-sgbm-rows --init simnav/weights/stereovoxelnet-lifted-sgbm-separable.pt ...: stage
-# R), then on the sim, BARN and doorway sets with the near range weighted (near_weight: stage R2, the shipped one).
+# R), then on the sim, BARN and doorway sets with the near range weighted (near_weight: stage R2, the shipped one and
+# the default perception).
 architecture: lifted
 input_height_px: 256
 input_width_px: 448

@@ -6,7 +6,7 @@
 #   The network learns where to trust the points and where they are SGBM's phantoms.
 # Weights of the lifted-fine preset start it as the same function
 # (simnav train --model lifted-sgbm --init simnav/weights/stereovoxelnet-lifted.pt). Its shipped checkpoint,
-# simnav/weights/stereovoxelnet-lifted-sgbm.pt, is the default perception (docs/results/lifted-network.md, stage S).
+# simnav/weights/stereovoxelnet-lifted-sgbm.pt, was the default perception until stage R2 (docs/results/lifted-network.md, stage S).
 architecture: lifted
 input_height_px: 256
 input_width_px: 448
