@@ -1,4 +1,4 @@
-# Stage R fine-tuned on doorway frames (preset lifted-sgbm-rows, its shipped checkpoint
+# Stage R2, the default perception: stage R fine-tuned on doorway frames (preset lifted-sgbm-rows, its checkpoint
 # simnav/weights/stereovoxelnet-lifted-sgbm-rows.pt) beside the oracle and the SGBM pipeline, on the worlds of
 # barn-perception.yaml: one seed, BARN protocol, every level every tick, every tick scored against the true depth.
 # Device latency on the profile calibrated on the AMD EPYC host (configs/devices/project-machine-epyc.yaml).

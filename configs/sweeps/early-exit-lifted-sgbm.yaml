@@ -1,4 +1,4 @@
-# The early-exit study with the lifted StereoVoxelNet that also takes SGBM's points (the default perception, its
+# The early-exit study with the lifted StereoVoxelNet that also takes SGBM's points (stage S, the default perception then, its
 # shipped checkpoint simnav/weights/stereovoxelnet-lifted-sgbm.pt) on the 20 BARN worlds of early-exit-study.yaml
 # x 3 seeds, BARN protocol, device latency (configs/devices/project-machine.yaml), every tick scored against the
 # true depth:

@@ -1,5 +1,5 @@
 # The early-exit study of early-exit-lifted-sgbm.yaml with stage R2 (lifted-sgbm-rows, its shipped checkpoint
-# simnav/weights/stereovoxelnet-lifted-sgbm-rows.pt), the default's candidate successor, on the project-machine-epyc
+# simnav/weights/stereovoxelnet-lifted-sgbm-rows.pt), the default perception, on the project-machine-epyc
 # profile, which has a stage of its own for each shipped preset (on the project-machine profile its separable convs
 # would be charged at the dense layers' rate). The same 20 BARN worlds and 3 seeds,
 # BARN protocol, every tick scored against the true depth; the policies and the motion policy's settings as in
