@@ -3,8 +3,9 @@
 #   a surface beyond the voxel (seen through) and in front of it (hidden), from the same disparity map
 #   (simnav.perception.stereovoxelnet.free_space), through branches that start at zero. SGBM's points say where it
 #   saw surfaces; a doorway's opening has none, like a wall SGBM could not match: this says where it saw through.
-# Its weights start from stage R2 (simnav train --model lifted-sgbm-free --init
-# simnav/weights/stereovoxelnet-lifted-sgbm-rows.pt ...), which it computes exactly until trained.
+# Its weights start from stage R2, which it computes exactly until trained; stage R3, its shipped checkpoint
+# simnav/weights/stereovoxelnet-lifted-sgbm-free.pt, is R2 grown so and fine-tuned 1,500 steps (simnav train --model
+# lifted-sgbm-free --init simnav/weights/stereovoxelnet-lifted-sgbm-rows.pt ...; docs/results/lifted-network.md).
 architecture: lifted
 input_height_px: 256
 input_width_px: 448

@@ -31,7 +31,8 @@ SHIPPED_CHECKPOINTS = {"sim": "stereovoxelnet-sim.pt", "lifted": "stereovoxelnet
                        "lifted-sgbm-half": "stereovoxelnet-lifted-sgbm-half.pt",
                        "lifted-sgbm-fast": "stereovoxelnet-lifted-sgbm-fast.pt",
                        "lifted-sgbm-separable": "stereovoxelnet-lifted-sgbm-separable.pt",
-                       "lifted-sgbm-rows": "stereovoxelnet-lifted-sgbm-rows.pt"}
+                       "lifted-sgbm-rows": "stereovoxelnet-lifted-sgbm-rows.pt",
+                       "lifted-sgbm-free": "stereovoxelnet-lifted-sgbm-free.pt"}
 
 
 def shipped_checkpoint(model: str | None = None) -> Path:
