@@ -25,7 +25,9 @@ sparse decoder that computes only below occupied voxels, and early exit through 
     by k = `sgbm_downsample` (1 or 2), its rows by k r (r = `sgbm_row_downsample`; simnav.perception.stereovoxelnet.
     evidence_matcher): its points per 64^3 voxel, and per 32^3 voxel their sums, become two channels
     (simnav.perception.stereovoxelnet.evidence) that a branch starting at zero adds to E3 in view and to each 64^3
-    site's embedding)
+    site's embedding; with `sgbm_free_space` too, the shares of each voxel's face where that map saw a surface
+    beyond the voxel and in front of it, two channels through branches of their own: simnav.perception.
+    stereovoxelnet.free_space)
 
 Why these choices (each measured or forced by these cores):
 - Features: a 2-stage CNN of 46k parameters (0.78 GMAC for both images at 448x256; `simnav model-info`). The
