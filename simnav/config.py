@@ -360,7 +360,7 @@ class TrialConfig:
                             "or the measured time x latency_scale")
     device: str = spec("project-machine-epyc", doc="compute profile of `latency: device`: a name in "
                        "configs/devices/ or a profile YAML path (simnav.trials.device); project-machine-epyc has a "
-                       "stage for every shipped network preset")
+                       "stage for every shipped network preset but lifted-sgbm-free")
     latency_fixed_s: float = spec(0.1, ge=0.0, le=10.0)
     latency_scale: float = spec(1.0, gt=0.0, le=100.0)
     end_on_collision: bool = spec(False, doc="end the trial at the first collision (BARN); else count and go on")
