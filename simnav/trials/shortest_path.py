@@ -71,21 +71,20 @@ class GoalDistanceField:
     extent: Extent
     clearance_m: float
 
-    @property
-    def resolution_m(self) -> float:
-        """Cell edge (m)."""
-        return (self.extent[1] - self.extent[0]) / self.distance_m.shape[1]
-
-    def cell(self, x_m: float, y_m: float) -> tuple[int, int]:
-        """(row, col) of the cell holding world point (x, y), clipped to the grid."""
-        rows, cols = self.distance_m.shape
-        res = self.resolution_m
-        return (min(max(int((y_m - self.extent[2]) / res), 0), rows - 1),
-                min(max(int((x_m - self.extent[0]) / res), 0), cols - 1))
-
     def at(self, x_m: float, y_m: float) -> float:
         """Geodesic distance (m) from world point (x, y) to the goal region."""
-        return float(self.distance_m[self.cell(x_m, y_m)])
+        return float(self.distance_m[grid_cell(self.distance_m.shape, self.extent, x_m, y_m)])
+
+
+def grid_cell(shape: tuple[int, int], extent: Extent, x_m: float, y_m: float) -> tuple[int, int]:
+    """(row, col) of the cell holding world point (x, y), clipped to the grid.
+
+    `shape` is a (rows = y, cols = x) grid's, `extent` its outer edges (xmin, xmax, ymin, ymax; m).
+    """
+    rows, cols = shape
+    res = (extent[1] - extent[0]) / cols
+    return (min(max(int((y_m - extent[2]) / res), 0), rows - 1),
+            min(max(int((x_m - extent[0]) / res), 0), cols - 1))
 
 
 def goal_distance_field(obstacles: np.ndarray, extent: Extent, goal_xy: tuple[float, float],
@@ -116,10 +115,9 @@ def goal_distance_field(obstacles: np.ndarray, extent: Extent, goal_xy: tuple[fl
     gx, gy = np.meshgrid(xs, ys)
     in_goal = np.hypot(gx - goal_xy[0], gy - goal_xy[1]) <= goal_tolerance_m
     distance_to_obstacle = ndimage.distance_transform_edt(~obstacles) * resolution
+    start_cell = grid_cell((rows, cols), extent, start.x_m, start.y_m) if start is not None else None
     for margin in (clearance_m, 0.0):
         free = distance_to_obstacle > margin
-        field = GoalDistanceField(np.empty((rows, cols)), extent, margin)
-        start_cell = field.cell(start.x_m, start.y_m) if start is not None else None
         if start_cell is not None:
             free[start_cell] = True
         goal_cells = np.flatnonzero(in_goal & free)
@@ -130,8 +128,7 @@ def goal_distance_field(obstacles: np.ndarray, extent: Extent, goal_xy: tuple[fl
             continue
         # Cells the robot does not fit in: the nearest free cell's distance plus the straight line to it.
         gap_px, (near_r, near_c) = ndimage.distance_transform_edt(~free, return_indices=True)
-        field.distance_m[...] = np.where(free, dist, dist[near_r, near_c] + gap_px * resolution)
-        return field
+        return GoalDistanceField(np.where(free, dist, dist[near_r, near_c] + gap_px * resolution), extent, margin)
     return None
 
 

@@ -48,3 +48,33 @@ def tiny_lifted(**changes: object) -> StereoVoxelNetConfig:
 def tiny_camera(cfg: StereoVoxelNetConfig) -> CameraModel:
     """The camera of `tiny_lifted()`: its input size and focal length, principal point at the centre."""
     return CameraModel(TINY_W, TINY_H, cfg.fx_px, cfg.fx_px, (TINY_W - 1) / 2, (TINY_H - 1) / 2, 0.12, 0.05, 20.0)
+
+
+def grown_network(tmp_path, plain_cfg: StereoVoxelNetConfig, grown_cfg: StereoVoxelNetConfig
+                  ) -> tuple[torch.nn.Module, torch.nn.Module]:
+    """A network of `plain_cfg` and one of `grown_cfg` started from its saved weights (`simnav train --init`).
+
+    Both are in eval mode; the grown one was built with another seed, so only the loaded weights make it match.
+    """
+    from simnav.perception.stereovoxelnet import build_model, save_checkpoint
+    from simnav.training.state import load_initial_weights
+
+    torch.manual_seed(0)
+    plain = build_model(plain_cfg, seed=3).eval()
+    path = save_checkpoint(tmp_path / "plain.pt", plain, plain_cfg, tiny_camera(plain_cfg))
+    grown = build_model(grown_cfg, seed=5)
+    grown.load_state_dict(load_initial_weights(path, grown_cfg))
+    return plain, grown.eval()
+
+
+def every_parent_open(batch: int = 1) -> list[torch.Tensor]:
+    """Sparse-decoder masks of levels 1-3 that open every child: all four levels are computed everywhere."""
+    return [torch.ones(batch, g, g, g, dtype=torch.bool) for g in (8, 16, 32)]
+
+
+def backward_through_fine_levels(model: torch.nn.Module, left: torch.Tensor, right: torch.Tensor,
+                                 masks: list[torch.Tensor], disparity: torch.Tensor) -> None:
+    """One training-mode forward pass and a backward pass from the 32^3 and 64^3 probabilities."""
+    model.train()
+    out = model(left, right, masks=masks, disparity=disparity)
+    (out.probabilities[2].sum() + out.probabilities[3].sum()).backward()

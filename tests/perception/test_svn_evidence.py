@@ -3,9 +3,17 @@
 import numpy as np
 import pytest
 import torch
-from svn_helpers import TINY_H, TINY_W, images, tiny_camera, tiny_lifted
+from svn_helpers import (
+    TINY_H,
+    TINY_W,
+    backward_through_fine_levels,
+    every_parent_open,
+    grown_network,
+    images,
+    tiny_lifted,
+)
 
-from simnav.perception.stereovoxelnet import build_model, save_checkpoint
+from simnav.perception.stereovoxelnet import build_model
 from simnav.perception.stereovoxelnet.evidence import (
     MACS_PER_PIXEL,
     evidence_features,
@@ -55,19 +63,10 @@ def test_a_plane_lands_in_the_slab_at_its_depth_and_covers_the_faces_it_fills():
 
 
 def test_the_evidence_branch_grows_from_weights_without_it_and_trains(tmp_path):
-    from simnav.training.state import load_initial_weights
-
-    torch.manual_seed(0)
-    plain_cfg = tiny_lifted()
-    plain = build_model(plain_cfg, seed=3).eval()
-    path = save_checkpoint(tmp_path / "plain.pt", plain, plain_cfg, tiny_camera(plain_cfg))
-    grown_cfg = tiny_lifted(sgbm_evidence=True)
-    grown = build_model(grown_cfg, seed=5)
-    grown.load_state_dict(load_initial_weights(path, grown_cfg))
-    grown.eval()
+    plain, grown = grown_network(tmp_path, tiny_lifted(), tiny_lifted(sgbm_evidence=True))
     left, right = images(1)
-    disparity = plane_disparity(grown_cfg, 1.5)
-    masks = [torch.ones(1, g, g, g, dtype=torch.bool) for g in (8, 16, 32)]
+    disparity = plane_disparity(grown.config, 1.5)
+    masks = every_parent_open()
     with torch.no_grad():
         a = plain(left, right, masks=masks)
         b = grown(left, right, masks=masks, disparity=disparity)
@@ -76,9 +75,7 @@ def test_the_evidence_branch_grows_from_weights_without_it_and_trains(tmp_path):
     # The binning and the two branches are counted in the stages they run in.
     assert b.macs["lifting"] - a.macs["lifting"] >= TINY_H * TINY_W * MACS_PER_PIXEL
     assert b.macs["decoder_l4"] > a.macs["decoder_l4"]
-    grown.train()
-    out = grown(left, right, masks=masks, disparity=disparity)
-    (out.probabilities[2].sum() + out.probabilities[3].sum()).backward()
+    backward_through_fine_levels(grown, left, right, masks, disparity)
     assert grown.sgbm_evidence3.out.weight.grad.abs().sum() > 0
     assert grown.sgbm_evidence4.out.weight.grad.abs().sum() > 0
 

@@ -2,9 +2,16 @@
 
 import pytest
 import torch
-from svn_helpers import TINY_H, TINY_W, images, tiny_camera, tiny_lifted
+from svn_helpers import (
+    TINY_H,
+    TINY_W,
+    backward_through_fine_levels,
+    every_parent_open,
+    grown_network,
+    images,
+    tiny_lifted,
+)
 
-from simnav.perception.stereovoxelnet import build_model, save_checkpoint
 from simnav.perception.stereovoxelnet.free_space import (
     FACE_SAMPLES,
     MACS_PER_SAMPLE,
@@ -61,19 +68,11 @@ def test_face_samples_outside_the_image_count_in_neither_share():
 
 
 def test_the_free_space_branch_grows_from_weights_without_it_and_trains(tmp_path):
-    from simnav.training.state import load_initial_weights
-
-    torch.manual_seed(0)
-    plain_cfg = tiny_lifted(sgbm_evidence=True)
-    plain = build_model(plain_cfg, seed=3).eval()
-    path = save_checkpoint(tmp_path / "plain.pt", plain, plain_cfg, tiny_camera(plain_cfg))
-    grown_cfg = tiny_lifted(sgbm_evidence=True, sgbm_free_space=True)
-    grown = build_model(grown_cfg, seed=5)
-    grown.load_state_dict(load_initial_weights(path, grown_cfg))
-    grown.eval()
+    plain, grown = grown_network(tmp_path, tiny_lifted(sgbm_evidence=True),
+                                 tiny_lifted(sgbm_evidence=True, sgbm_free_space=True))
     left, right = images(1)
-    disparity = wall_disparity(grown_cfg, 1.5)
-    masks = [torch.ones(1, g, g, g, dtype=torch.bool) for g in (8, 16, 32)]
+    disparity = wall_disparity(grown.config, 1.5)
+    masks = every_parent_open()
     with torch.no_grad():
         a = plain(left, right, masks=masks, disparity=disparity)
         b = grown(left, right, masks=masks, disparity=disparity)
@@ -81,9 +80,7 @@ def test_the_free_space_branch_grows_from_weights_without_it_and_trains(tmp_path
         assert torch.equal(pa, pb)
     # The lookups and the two branches are counted in the stages they run in.
     assert b.macs["lifting"] > a.macs["lifting"] and b.macs["decoder_l4"] > a.macs["decoder_l4"]
-    grown.train()
-    out = grown(left, right, masks=masks, disparity=disparity)
-    (out.probabilities[2].sum() + out.probabilities[3].sum()).backward()
+    backward_through_fine_levels(grown, left, right, masks, disparity)
     assert grown.sgbm_free3.out.weight.grad.abs().sum() > 0
     assert grown.sgbm_free4.out.weight.grad.abs().sum() > 0
 
