@@ -15,6 +15,7 @@ include it.
 
     python benchmarks/perception.py            # 12 frames per configuration
     python benchmarks/perception.py --quick    # 4 frames
+    python benchmarks/perception.py --models lifted-sgbm-rows --frames 48 --levels 4   # item 3's ratio, tighter
     python benchmarks/perception.py --models lifted
     python benchmarks/perception.py --models lifted lifted-sgbm --checkpoint lifted-sgbm=RUN/cand.pt
 """
@@ -93,7 +94,10 @@ def time_round_robin(backends: dict, frames: list, level: int) -> dict[str, tupl
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--quick", action="store_true", help="4 frames per configuration")
+    parser.add_argument("--frames", type=int, default=12, help="frames per configuration (default 12)")
+    parser.add_argument("--levels", type=int, nargs="+", default=[1, 2, 3, 4], choices=[1, 2, 3, 4],
+                        help="max levels to time (default all)")
     parser.add_argument("--world", default="random:cluttered:1")
     parser.add_argument("--models", nargs="+", default=["sim", "lifted"],
                         help="network presets, each with its shipped checkpoint (configs/models/NAME.yaml)")
@@ -103,7 +107,9 @@ def main() -> None:
     checkpoints = dict(item.split("=", 1) for item in args.checkpoint if "=" in item)
     if len(checkpoints) != len(args.checkpoint) or any(not Path(p).is_file() for p in checkpoints.values()):
         parser.error("--checkpoint takes PRESET=PATH with an existing checkpoint file")
-    n = 4 if args.quick else 12
+    if args.frames < 1:
+        parser.error(f"--frames must be at least 1, got {args.frames}")
+    n = 4 if args.quick else args.frames
     cfg = load_config()
     torch.set_num_threads(cfg.perception.threads)
     frames = frames_along_a_drive(args.world, n)
@@ -118,7 +124,7 @@ def main() -> None:
         weights.append(f"{preset}: {what}")
 
     rows, decoder_rows, stage_rows = [], [], []
-    for level in (1, 2, 3, 4):
+    for level in sorted(set(args.levels)):
         measured = time_round_robin(backends, frames, level)
         sgbm_times = measured["sgbm"][0]
         for name, (times, macs, stages) in measured.items():
@@ -127,7 +133,7 @@ def main() -> None:
                 ratio = f"{statistics.median(t / s for t, s in zip(times, sgbm_times, strict=True)):.2f}x"
                 decoder_ms = [sum(v for k, v in st.items() if k.startswith("decoder")) for st in stages]
                 decoder_rows.append((name, level, f"{statistics.median(decoder_ms):.2f}"))
-                if level == 4 and name.endswith("(sparse)"):
+                if level == max(args.levels) and name.endswith("(sparse)"):
                     stage_rows.append((name, {k: statistics.median(st[k] for st in stages) for k in stages[0]}))
             rows.append((name, level, f"{statistics.median(times):.1f}", f"{np.mean(macs) / 1e9:.3f}", ratio))
     order = list(backends)
@@ -144,7 +150,7 @@ def main() -> None:
     print(markdown_table(("decoder", "max level", "decoder median ms"), decoder_rows))
     # Columns: the stages of every network (`ComputeRecord.stage_ms`) as first met, blank where a network has none.
     columns = list(dict.fromkeys(k for _, medians in stage_rows for k in medians))
-    print("\nWhere the sparse networks' time goes at full depth, median ms per stage:\n")
+    print(f"\nWhere the sparse networks' time goes at max level {max(args.levels)}, median ms per stage:\n")
     print(markdown_table(("network", *columns), [(name, *(f"{medians[k]:.1f}" if k in medians else ""
                                                             for k in columns)) for name, medians in stage_rows]))
     print(f"\npeak resident memory of this process: {peak_mb:.0f} MB")

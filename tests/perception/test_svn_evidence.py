@@ -19,7 +19,7 @@ from simnav.perception.stereovoxelnet.evidence import (
     evidence_features,
     face_pixels,
     point_counts,
-    pooled_counts,
+    point_voxels,
 )
 from simnav.perception.stereovoxelnet.evidence_matcher import EvidenceMatcher
 from simnav.perception.stereovoxelnet.macs import MacSink
@@ -57,9 +57,10 @@ def test_a_plane_lands_in_the_slab_at_its_depth_and_covers_the_faces_it_fills():
     interior = filled[filled >= filled.median()]
     coverage = evidence_features(interior, face_pixels(z_centre, s, rig.fx_px).expand_as(interior))[:, 1]
     assert 0.7 < float(coverage.median()) < 1.4
-    # The 32^3 level sums its children.
-    coarse = pooled_counts(counts.view(1, -1), g).view(g // 2, g // 2, g // 2)
-    assert coarse.sum() == counts.sum() and coarse.sum(dim=(0, 1)).nonzero().flatten().tolist() == [10]
+    # The 32^3 level's counts are its children's sums.
+    coarse = point_voxels(disparity, rig, grid).counts(1).view(g // 2, g // 2, g // 2)
+    children = counts.view(g // 2, 2, g // 2, 2, g // 2, 2).sum(dim=(1, 3, 5))
+    assert torch.equal(coarse, children) and coarse.sum(dim=(0, 1)).nonzero().flatten().tolist() == [10]
 
 
 def test_the_evidence_branch_grows_from_weights_without_it_and_trains(tmp_path):

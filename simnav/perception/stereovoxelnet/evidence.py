@@ -23,10 +23,10 @@ Channels per voxel (`EVIDENCE_CHANNELS`):
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import torch
-import torch.nn.functional as F
 
 from simnav.perception.stereovoxelnet.lifting import MIN_DEPTH_M, PinholeRig
 from simnav.perception.stereovoxelnet.macs import MacSink
@@ -41,9 +41,32 @@ COVERAGE_CLIP = 4.0
 MACS_PER_PIXEL = 8
 
 
-def point_counts(disparity_px: torch.Tensor, rig: PinholeRig, grid: VoxelGridSpec, sink: MacSink | None = None
-                 ) -> torch.Tensor:
-    """SGBM points per finest-level voxel.
+@dataclasses.dataclass(frozen=True)
+class VoxelPoints:
+    """Points binned into the finest voxel grid: per point its batch element and indices (P,) int64 each."""
+
+    batch: torch.Tensor
+    ix: torch.Tensor
+    iy: torch.Tensor
+    iz: torch.Tensor
+    batch_size: int
+    grid_size: int
+
+    def counts(self, coarsen: int) -> torch.Tensor:
+        """(B, g'^3) float32 points per voxel of the level `coarsen` levels above the finest, g' = g / 2^coarsen.
+
+        Binning the points once more is exact (the same whole numbers as summing each voxel's children) and
+        much cheaper than pooling the finest grid: a frame has about ten thousand points against 64^3 voxels.
+        """
+        g = self.grid_size >> coarsen
+        flat = ((self.batch * g + (self.ix >> coarsen)) * g + (self.iy >> coarsen)) * g + (self.iz >> coarsen)
+        counts = self.ix.new_zeros(self.batch_size * g ** 3, dtype=torch.float32)
+        return counts.index_put_((flat,), counts.new_ones(()), accumulate=True).view(self.batch_size, g ** 3)
+
+
+def point_voxels(disparity_px: torch.Tensor, rig: PinholeRig, grid: VoxelGridSpec, sink: MacSink | None = None
+                 ) -> VoxelPoints:
+    """SGBM's points inside the ROI, each as its finest-level voxel.
 
     Args:
         disparity_px: (B, H, W) left-image disparity (px of `rig`'s image); <= 0 or not finite = no match.
@@ -52,30 +75,39 @@ def point_counts(disparity_px: torch.Tensor, rig: PinholeRig, grid: VoxelGridSpe
         sink: charged `MACS_PER_PIXEL` per pixel, if given.
 
     Returns:
-        (B, g^3) float32 counts, g = grid.n_voxels, voxels flattened as (ix * g + iy) * g + iz.
+        The points' batch element and voxel indices, (P,) int64 each.
     """
     b, h, w = disparity_px.shape
     if (w, h) != (rig.width_px, rig.height_px):
         raise ValueError(f"expected a disparity map of {rig.height_px}x{rig.width_px} px (the image SGBM matches "
                          f"for this network: simnav.perception.stereovoxelnet.evidence_matcher), got {h}x{w}")
     g = grid.n_voxels
-    d = disparity_px.float()
-    # Only the matched pixels are back-projected (about half of a frame): every op below runs on them alone.
-    bi, vi, ui = (torch.isfinite(d) & (d > 0)).nonzero(as_tuple=True)
-    z = rig.fx_px * rig.baseline_m / d[bi, vi, ui]
+    d = disparity_px.float().reshape(-1)
+    # Only the matched pixels are back-projected (about a third of a frame): every op below runs on them alone,
+    # as 1-D gathers by flat pixel index (three-index gathers cost about 3x more on these cores).
+    pixel = (torch.isfinite(d) & (d > 0)).nonzero()[:, 0]
+    within = pixel % (h * w)
+    z = rig.fx_px * rig.baseline_m / d[pixel]
     du, dv = _principal_offsets(rig, d.device)
-    x = du[vi, ui] * z / rig.fx_px
-    y = dv[vi, ui] * z / rig.fy_px
-    lo = grid.min_m
-    ix = torch.floor((x - float(lo[0])) / grid.voxel_size_m).long()
-    iy = torch.floor((y - float(lo[1])) / grid.voxel_size_m).long()
-    iz = torch.floor((z - float(lo[2])) / grid.voxel_size_m).long()
-    inside = (ix >= 0) & (ix < g) & (iy >= 0) & (iy < g) & (iz >= 0) & (iz < g)
-    flat = ((bi * g + ix) * g + iy) * g + iz
-    counts = torch.bincount(flat[inside], minlength=b * g ** 3).float()
+    xyz = torch.stack((du.reshape(-1)[within] * z / rig.fx_px, dv.reshape(-1)[within] * z / rig.fy_px, z), dim=1)
+    # All three axes in one op each: the same float32 arithmetic per axis as one axis at a time.
+    lo = torch.tensor([float(v) for v in grid.min_m], dtype=torch.float32, device=d.device)
+    index = torch.floor((xyz - lo) / grid.voxel_size_m).long()
+    inside = ((index >= 0) & (index < g)).all(dim=1).nonzero()[:, 0]
+    index = index[inside]
     if sink is not None:
         sink.add(b * h * w * MACS_PER_PIXEL)
-    return counts.view(b, g ** 3)
+    return VoxelPoints(pixel[inside] // (h * w), index[:, 0], index[:, 1], index[:, 2], b, g)
+
+
+def point_counts(disparity_px: torch.Tensor, rig: PinholeRig, grid: VoxelGridSpec, sink: MacSink | None = None
+                 ) -> torch.Tensor:
+    """SGBM points per finest-level voxel (the arguments of `point_voxels`).
+
+    Returns:
+        (B, g^3) float32 counts, g = grid.n_voxels, voxels flattened as (ix * g + iy) * g + iz.
+    """
+    return point_voxels(disparity_px, rig, grid, sink).counts(0)
 
 
 @functools.lru_cache(maxsize=8)
@@ -84,15 +116,6 @@ def _principal_offsets(rig: PinholeRig, device: torch.device) -> tuple[torch.Ten
     v, u = torch.meshgrid(torch.arange(rig.height_px, dtype=torch.float32, device=device),
                           torch.arange(rig.width_px, dtype=torch.float32, device=device), indexing="ij")
     return u - rig.cx_px, v - rig.cy_px
-
-
-def pooled_counts(counts: torch.Tensor, grid_size: int) -> torch.Tensor:
-    """(B, g^3) counts of a level -> (B, (g/2)^3) counts of the level above (each voxel sums its 8 children)."""
-    b, g = counts.shape[0], grid_size
-    # 8 x the 2x2x2 average: exact for counts (whole numbers far below 2^24), and about 3x faster on these cores
-    # than a sum over the strided child dimensions.
-    pooled = F.avg_pool3d(counts.view(b, 1, g, g, g), 2) * 8.0
-    return pooled.reshape(b, (g // 2) ** 3)
 
 
 def face_pixels(centres_z_m: torch.Tensor, voxel_size_m: float, fx_px: float, fy_px: float | None = None

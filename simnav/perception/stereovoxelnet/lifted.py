@@ -64,8 +64,7 @@ from simnav.perception.stereovoxelnet.evidence import (
     EVIDENCE_CHANNELS,
     evidence_features,
     face_pixels,
-    point_counts,
-    pooled_counts,
+    point_voxels,
 )
 from simnav.perception.stereovoxelnet.free_space import (
     FREE_SPACE_CHANNELS,
@@ -496,8 +495,8 @@ class LiftedStereoNet(nn.Module):
                 if disparity is not None:
                     if disparity.shape[0] != b:
                         raise ValueError(f"expected {b} disparity maps, got {disparity.shape[0]}")
-                    counts4 = point_counts(disparity, self.config.sgbm_rig(), self.config.grid(), sink)
-                    counts3 = pooled_counts(counts4, self.config.grid().level_size(4))
+                    points = point_voxels(disparity, self.config.sgbm_rig(), self.config.grid(), sink)
+                    counts4, counts3 = points.counts(0), points.counts(1)
                 volume = self._lift_level3(quarter[:b], quarter[b:], sink, counts3, disparity)
                 stage_ms["lifting"] = (time.perf_counter() - t0) * 1e3
             probs, active = self._decode(volume, half[:b], half[b:], max_level, masks, sink, stage_ms, counts4,

@@ -10,6 +10,7 @@ turns uint8 (H, W, 3) arrays or (B, 3, H, W) [0, 1] tensors into that.
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Sequence
 
@@ -223,15 +224,26 @@ def normalize_images(images: np.ndarray | torch.Tensor) -> torch.Tensor:
     permuted array's layout); a tensor's keeps the tensor's.
     """
     if isinstance(images, np.ndarray):
-        arr = images[None] if images.ndim == 3 else images
-        x = torch.from_numpy(np.ascontiguousarray(arr)).permute(0, 3, 1, 2).float()
-        mean, std = _imagenet_stats(x.dtype)
-        # In place on the fresh float copy: the same operations and values as below, without three more
-        # full-size tensors per call (the perceiver's preprocessing stage).
-        return x.div_(255.0).sub_(mean).div_(std)
+        arr = np.ascontiguousarray(images[None] if images.ndim == 3 else images)
+        if arr.dtype != np.uint8:
+            raise ValueError(f"expected uint8 images, got {arr.dtype}")
+        b, h, w, _ = arr.shape
+        # One table lookup per pixel: the values of the float ops below (bit for bit: the table is made by them)
+        # in one pass, about half the time of three in-place passes (the perceiver's preprocessing stage).
+        out = cv2.LUT(arr.reshape(b * h, w, 3), _normalized_levels())
+        return torch.from_numpy(out.reshape(b, h, w, 3)).permute(0, 3, 1, 2)
     x = images.float()
     mean, std = _imagenet_stats(x.dtype)
     return (x - mean) / std
+
+
+@functools.lru_cache(maxsize=1)
+def _normalized_levels() -> np.ndarray:
+    """(256, 1, 3) float32: the normalised value of each uint8 level in each channel (a `cv2.LUT` table)."""
+    levels = torch.arange(256, dtype=torch.float32)[None, None, :, None].expand(1, 3, 256, 1)
+    mean, std = _imagenet_stats(torch.float32)
+    table = (levels / 255.0 - mean) / std  # (1, 3, 256, 1)
+    return np.ascontiguousarray(table[0, :, :, 0].T.numpy()).reshape(256, 1, 3)
 
 
 def _imagenet_stats(dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:
