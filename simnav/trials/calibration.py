@@ -6,9 +6,11 @@ frame is kept, and the agent's planning time with its work (DWA rollouts, A* sea
 - SGBM and the oracle run once per frame (their work does not depend on the level);
 - SGBM runs once per frame on each image the networks of `models` take their evidence from (`sgbm_evidence`);
 - the mapping stage integrates the oracle's occupancy at every level (the obstacle voxels differ by level).
-A least-squares line `ms = fixed_ms + rate * work` per stage, through the medians at each distinct work, gives
-the profile (simnav.trials.device). A stage whose work never varies (SGBM, the oracle: one image size) has its
-whole time charged per unit of work, so it scales with the image size and disparity range.
+Every stage is timed on a frame before the next frame is taken (round robin), so that a shared host's drifts
+reach every stage alike. A least-squares line `ms = fixed_ms + rate * work` per stage, through the medians at
+each distinct work, gives the profile (simnav.trials.device). A stage whose work never varies (SGBM, the oracle:
+one image size) has its whole time charged per unit of work, so it scales with the image size and disparity
+range.
 
 The times are this host's wall times with `perception.threads` threads: calibrate on an idle machine.
 """
@@ -21,7 +23,7 @@ import logging
 import os
 import platform
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -141,28 +143,52 @@ def drive_and_collect(world: str, cfg: SimnavConfig, frames: int) -> tuple[list[
     return kept_frames, kept_odometry, fit_stage(work, planner_ms, ("trajectories", "replans"))
 
 
-def calibrate_perception(cfg: SimnavConfig, frames: Sequence[StereoFrame], levels: Sequence[int], repeats: int,
-                         units: Sequence[str]) -> StageModel:
-    """Fit the perception backend `cfg` names: every frame at every level in `levels`, `repeats` times."""
+#: One timed call of a stage: its work (`perception_work` keys, or voxels) and its wall ms.
+Sample = tuple[dict[str, float], float]
+
+
+@dataclasses.dataclass
+class StageMeasurer:
+    """How one stage is timed on the calibration frames.
+
+    Attributes:
+        units: the work units its cost model is fitted on (simnav.trials.device.UNITS).
+        measure: frame index -> the samples of that frame (calls are made in frame order).
+        warm_up: one untimed call, so that first-call allocations are not a tick's cost.
+    """
+
+    units: tuple[str, ...]
+    measure: Callable[[int], list[Sample]]
+    warm_up: Callable[[], None]
+
+
+def perception_measurer(cfg: SimnavConfig, frames: Sequence[StereoFrame], levels: Sequence[int], repeats: int,
+                        units: Sequence[str]) -> StageMeasurer:
+    """The perception backend `cfg` names: each frame at every level in `levels`, `repeats` times."""
     perceiver = make_perceiver(cfg)
-    perceiver.infer(frames[0], NUM_LEVELS)  # warm-up: first-call allocations are not a tick's cost
     network = cfg.perception.backend == "stereovoxelnet"
-    work, ms = [], []
-    for frame in frames:
+
+    def measure(i: int) -> list[Sample]:
+        samples = []
         for level in levels:
             for _ in range(repeats):
                 t0 = time.perf_counter()
-                _, record = perceiver.infer(frame, level)
+                _, record = perceiver.infer(frames[i], level)
                 # A network's SGBM evidence is charged at the `sgbm` stage (DeviceProfile.perception_ms): its
                 # own model fits the time without it.
                 inner_sgbm_ms = record.stage_ms.get("sgbm", 0.0) if network else 0.0
-                ms.append((time.perf_counter() - t0) * 1e3 - inner_sgbm_ms)
-                work.append(perception_work(record))
-    return fit_stage(work, ms, units)
+                samples.append((perception_work(record), (time.perf_counter() - t0) * 1e3 - inner_sgbm_ms))
+        return samples
+
+    def warm_up() -> None:
+        perceiver.infer(frames[0], NUM_LEVELS)
+
+    return StageMeasurer(tuple(units), measure, warm_up)
 
 
-def calibrate_evidence(cfg: SimnavConfig, frames: Sequence[StereoFrame], models: Sequence[str]) -> StageModel | None:
-    """Fit `sgbm_evidence`: SGBM on the images each of `models` with `sgbm_evidence` matches, every frame once.
+def evidence_measurer(cfg: SimnavConfig, frames: Sequence[StereoFrame], models: Sequence[str]
+                      ) -> StageMeasurer | None:
+    """`sgbm_evidence`: SGBM on the images each of `models` with `sgbm_evidence` matches, every frame once.
 
     Different images (the input pair, the half-size pair, the row-averaged pair) vary pixels and pixel-disparities
     apart, so the fit can tell their costs apart; None when no model takes SGBM's evidence.
@@ -175,36 +201,72 @@ def calibrate_evidence(cfg: SimnavConfig, frames: Sequence[StereoFrame], models:
             matchers[(matcher.size, matcher.sgbm)] = matcher
     if not matchers:
         return None
-    work, ms = [], []
-    for matcher in matchers.values():
-        matcher(frames[0].left_rgb, frames[0].right_rgb)  # warm-up
-        for frame in frames:
+
+    def measure(i: int) -> list[Sample]:
+        samples = []
+        for matcher in matchers.values():
             t0 = time.perf_counter()
-            matcher(frame.left_rgb, frame.right_rgb)
-            ms.append((time.perf_counter() - t0) * 1e3)
-            work.append({"pixels": matcher.pixels, "pixel_disparities": matcher.pixel_disparities})
-    return fit_stage(work, ms, ("mega_pixel_disparities", "megapixels"))
+            matcher(frames[i].left_rgb, frames[i].right_rgb)
+            samples.append(({"pixels": matcher.pixels, "pixel_disparities": matcher.pixel_disparities},
+                            (time.perf_counter() - t0) * 1e3))
+        return samples
+
+    def warm_up() -> None:
+        for matcher in matchers.values():
+            matcher(frames[0].left_rgb, frames[0].right_rgb)
+
+    return StageMeasurer(("mega_pixel_disparities", "megapixels"), measure, warm_up)
 
 
-def calibrate_mapping(cfg: SimnavConfig, frames: Sequence[StereoFrame], odometry: Sequence[Odometry]) -> StageModel:
-    """Fit `mapping`: the oracle's occupancy of every frame at every level into both costmaps -> ms against voxels."""
+def mapping_measurer(cfg: SimnavConfig, frames: Sequence[StereoFrame], odometry: Sequence[Odometry]
+                     ) -> StageMeasurer:
+    """`mapping`: the oracle's occupancy of each frame at every level into both costmaps -> ms against voxels.
+
+    The costmaps integrate the frames in order, as a trial's do; the oracle's own call is not timed.
+    """
     perceiver = make_perceiver(with_overrides(cfg, "perception.backend=oracle"))
     start = odometry[0].pose
     local = Costmap.local(cfg.costmap, (start.x_m, start.y_m))
     global_map = Costmap.covering(cfg.costmap, np.array([[o.pose.x_m, o.pose.y_m] for o in odometry]))
-    work, ms = [], []
-    for frame, odo in zip(frames, odometry, strict=True):
+
+    def measure(i: int) -> list[Sample]:
+        frame, odo = frames[i], odometry[i]
         pyramid, _ = perceiver.infer(frame, NUM_LEVELS)
         robot_xy = np.array([odo.pose.x_m, odo.pose.y_m])
+        samples = []
         for level in range(1, NUM_LEVELS + 1):
             t0 = time.perf_counter()
             observation = Observation.from_occupancy(pyramid, frame.world_T_cam, frame.camera, cfg.costmap, level)
             local.recenter(robot_xy)
             local.integrate(observation, robot_xy)
             global_map.integrate(observation)
-            ms.append((time.perf_counter() - t0) * 1e3)
-            work.append({"voxels": len(observation.obstacles_world)})
-    return fit_stage(work, ms, ("kvoxels",))
+            samples.append(({"voxels": len(observation.obstacles_world)}, (time.perf_counter() - t0) * 1e3))
+        return samples
+
+    return StageMeasurer(("kvoxels",), measure, lambda: None)
+
+
+def measure_round_robin(measurers: Mapping[str, StageMeasurer], n_frames: int) -> dict[str, StageModel]:
+    """Time every stage on each frame before the next frame is taken, then fit each stage's cost model.
+
+    A shared host's speed drifts by tens of percent over minutes; stage after stage, each block would see a
+    different host, and the profile's stages would be out of proportion. Interleaved, every stage sees the same
+    drifts, so their ratios (what a comparison of backends in closed loop rests on) hold.
+    """
+    for measurer in measurers.values():
+        measurer.warm_up()
+    samples: dict[str, list[Sample]] = {name: [] for name in measurers}
+    for i in range(n_frames):
+        for name, measurer in measurers.items():
+            samples[name].extend(measurer.measure(i))
+    return {name: fit_stage([w for w, _ in samples[name]], [ms for _, ms in samples[name]], measurers[name].units)
+            for name in measurers}
+
+
+def calibrate_evidence(cfg: SimnavConfig, frames: Sequence[StereoFrame], models: Sequence[str]) -> StageModel | None:
+    """Fit `sgbm_evidence` alone (`evidence_measurer`); None when no model takes SGBM's evidence."""
+    measurer = evidence_measurer(cfg, frames, models)
+    return None if measurer is None else measure_round_robin({"sgbm_evidence": measurer}, len(frames))["sgbm_evidence"]
 
 
 def calibrate_device(cfg: SimnavConfig, name: str, world: str = "office", frames: int = 20, repeats: int = 2,
@@ -223,23 +285,23 @@ def calibrate_device(cfg: SimnavConfig, name: str, world: str = "office", frames
         command: the command line, recorded in the profile's source.
     """
     frame_list, odometry, planning = drive_and_collect(world, cfg, frames)
-    stages: dict[str, StageModel] = {"planning": planning}
-    log.info("calibrating mapping on %d frames", len(frame_list))
-    stages["mapping"] = calibrate_mapping(cfg, frame_list, odometry)
-    log.info("calibrating oracle and sgbm")
-    stages["oracle"] = calibrate_perception(with_overrides(cfg, "perception.backend=oracle"), frame_list,
-                                            [NUM_LEVELS], 1, ("megapixels",))
-    stages["sgbm"] = calibrate_perception(with_overrides(cfg, "perception.backend=sgbm"), frame_list,
-                                          [NUM_LEVELS], 1, ("mega_pixel_disparities",))
-    evidence = calibrate_evidence(cfg, frame_list, models)
+    measurers = {
+        "mapping": mapping_measurer(cfg, frame_list, odometry),
+        "oracle": perception_measurer(with_overrides(cfg, "perception.backend=oracle"), frame_list, [NUM_LEVELS],
+                                      1, ("megapixels",)),
+        "sgbm": perception_measurer(with_overrides(cfg, "perception.backend=sgbm"), frame_list, [NUM_LEVELS], 1,
+                                    ("mega_pixel_disparities",)),
+    }
+    evidence = evidence_measurer(cfg, frame_list, models)
     if evidence is not None:
-        stages["sgbm_evidence"] = evidence
+        measurers["sgbm_evidence"] = evidence
     for model in models:
-        log.info("calibrating stereovoxelnet/%s", model)
         network_cfg = with_overrides(cfg, "perception.backend=stereovoxelnet", f"perception.model={model}",
                                      "perception.checkpoint=null")
-        stages[f"stereovoxelnet/{model}"] = calibrate_perception(network_cfg, frame_list, range(1, NUM_LEVELS + 1),
-                                                                 repeats, ("gmacs", "kactive_voxels"))
+        measurers[f"stereovoxelnet/{model}"] = perception_measurer(network_cfg, frame_list, range(1, NUM_LEVELS + 1),
+                                                                   repeats, ("gmacs", "kactive_voxels"))
+    log.info("timing %d stages on %d frames, round robin", len(measurers), len(frame_list))
+    stages: dict[str, StageModel] = {"planning": planning, **measure_round_robin(measurers, len(frame_list))}
     # A plug-in reports MACs or pixels, if anything: charge them at the first network's and SGBM's / the
     # oracle's rates, with no fixed time.
     plugin_rates = {"mega_pixel_disparities": stages["sgbm"].ms_per["mega_pixel_disparities"],
@@ -252,7 +314,7 @@ def calibrate_device(cfg: SimnavConfig, name: str, world: str = "office", frames
            f"{platform.python_version()}"
     today = datetime.date.today().isoformat()
     source = f"`{command or 'simnav calibrate-device'}` on {host}, {today}; {len(frame_list)} frames of {world}, " \
-             f"camera {cfg.camera.width_px}x{cfg.camera.height_px}"
+             f"camera {cfg.camera.width_px}x{cfg.camera.height_px}, stages timed round robin"
     return DeviceProfile(name=name, description=description or host, source=source, stages=stages)
 
 
