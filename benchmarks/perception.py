@@ -15,7 +15,8 @@ include it.
 
     python benchmarks/perception.py            # 12 frames per configuration
     python benchmarks/perception.py --quick    # 4 frames
-    python benchmarks/perception.py --models lifted-sgbm-rows --frames 48 --levels 4   # item 3's ratio, tighter
+    python benchmarks/perception.py --models lifted-sgbm-rows --frames 40 --levels 4   # more frames, full depth
+    python benchmarks/perception.py --models lifted-sgbm-rows --frames 40 --levels 4 --feature-precision bfloat16
     python benchmarks/perception.py --models lifted
     python benchmarks/perception.py --models lifted lifted-sgbm --checkpoint lifted-sgbm=RUN/cand.pt
 """
@@ -59,7 +60,8 @@ def frames_along_a_drive(world: str, n: int) -> list:
     return frames
 
 
-def network(preset: str, decoder: str, cfg, checkpoint: Path | None = None) -> tuple[StereoVoxelNetPerceiver, str]:
+def network(preset: str, decoder: str, cfg, checkpoint: Path | None = None,
+            feature_precision: str = "float32") -> tuple[StereoVoxelNetPerceiver, str]:
     """The preset's perceiver with `checkpoint`, else its shipped one, else random weights; and what it runs."""
     model_cfg = load_model_config(preset, [format_override("decoder", decoder)])
     path = checkpoint or (shipped_checkpoint(preset) if preset in SHIPPED_CHECKPOINTS else None)
@@ -69,7 +71,9 @@ def network(preset: str, decoder: str, cfg, checkpoint: Path | None = None) -> t
     else:
         model = build_model(model_cfg)
         weights = "random weights (no shipped checkpoint yet)"
-    return StereoVoxelNetPerceiver(model, cfg.occupancy.grid(), cfg.perception.sgbm), weights
+    # The paper network runs in float32 only.
+    precision = feature_precision if model_cfg.architecture == "lifted" else "float32"
+    return StereoVoxelNetPerceiver(model, cfg.occupancy.grid(), cfg.perception.sgbm, precision), weights
 
 
 def time_round_robin(backends: dict, frames: list, level: int) -> dict[str, tuple[list, list, list]]:
@@ -101,6 +105,8 @@ def main() -> None:
     parser.add_argument("--world", default="random:cluttered:1")
     parser.add_argument("--models", nargs="+", default=["sim", "lifted"],
                         help="network presets, each with its shipped checkpoint (configs/models/NAME.yaml)")
+    parser.add_argument("--feature-precision", choices=["float32", "bfloat16"], default="float32",
+                        help="precision of the lifted networks' feature convs (perception.feature_precision)")
     parser.add_argument("--checkpoint", action="append", default=[], metavar="PRESET=PATH",
                         help="weights for a preset (repeatable), e.g. one that ships no checkpoint")
     args = parser.parse_args()
@@ -119,7 +125,7 @@ def main() -> None:
     for preset in args.models:
         for decoder in ("dense", "sparse"):
             path = Path(checkpoints[preset]) if preset in checkpoints else None
-            perceiver, what = network(preset, decoder, cfg, path)
+            perceiver, what = network(preset, decoder, cfg, path, args.feature_precision)
             backends[f"stereovoxelnet {preset} ({decoder})"] = perceiver
         weights.append(f"{preset}: {what}")
 
@@ -143,7 +149,8 @@ def main() -> None:
 
     print(f"machine: {machine()}; {load()}")
     print(f"camera {cfg.camera.width_px}x{cfg.camera.height_px}, ROI {grid.n_voxels}^3 x {grid.voxel_size_m} m, "
-          f"world {args.world}, {n} frames per row; torch threads {torch.get_num_threads()}; network weights: "
+          f"world {args.world}, {n} frames per row; torch threads {torch.get_num_threads()}; feature convs in "
+          f"{args.feature_precision}; network weights: "
           f"{'; '.join(weights)}\n")
     print(markdown_table(("backend", "max level", "median ms", "GMACs", "network / SGBM ms"), rows))
     print()

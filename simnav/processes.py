@@ -27,6 +27,7 @@ import inspect
 import logging
 import multiprocessing
 import signal
+import sys
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -154,8 +155,38 @@ def _run_here(fn: Callable[[T], Any], tasks: Sequence[T]) -> Iterator[Any]:
 # ---------------------------------------------------------------------------------------------------------------
 
 
+class _Terminated(SystemExit):
+    """The parent's SIGTERM, unwinding a worker (exit status 128 + SIGTERM)."""
+
+
+#: How long after a swallowed SIGTERM it is delivered again (s): long enough to be out of the finalizer.
+_REDELIVER_S = 0.001
+
+
 def _exit_on_sigterm(signum: int, frame: FrameType | None) -> None:
-    raise SystemExit(128 + signum)
+    raise _Terminated(128 + signal.SIGTERM)
+
+
+def _redeliver_swallowed_exit(unraisable: Any) -> None:
+    """`sys.unraisablehook` of a worker: a SIGTERM that landed in a finalizer is raised again outside it.
+
+    A signal handler runs wherever the main thread is, and a finalizer (a weakref callback of matplotlib's, a
+    `__del__`) cannot raise: Python prints "Exception ignored in ..." and goes on with the task, as if the parent
+    had never asked. So the swallowed exit is not printed, and an alarm a millisecond later raises it again, at
+    whatever ordinary code runs then (should that be a finalizer too, the same happens again). Every other
+    unraisable exception is reported as before.
+    """
+    if isinstance(unraisable.exc_value, _Terminated):
+        signal.setitimer(signal.ITIMER_REAL, _REDELIVER_S)
+        return
+    sys.__unraisablehook__(unraisable)
+
+
+def _exit_on_terminate() -> None:
+    """Make the parent's SIGTERM unwind this worker as an exception, even one that first lands in a finalizer."""
+    signal.signal(signal.SIGTERM, _exit_on_sigterm)
+    signal.signal(signal.SIGALRM, _exit_on_sigterm)
+    sys.unraisablehook = _redeliver_swallowed_exit
 
 
 def _serve(conn: Connection, fn: Callable[[Any], Any], initializer: Callable[[], None] | None) -> None:
@@ -167,7 +198,7 @@ def _serve(conn: Connection, fn: Callable[[Any], Any], initializer: Callable[[],
     run then (a multiprocessing lock that tqdm or torch created is unregistered from the resource tracker; a
     worker that skipped them with `os._exit` left the tracker warning of leaked semaphores at the end of a run).
     """
-    signal.signal(signal.SIGTERM, _exit_on_sigterm)
+    _exit_on_terminate()
     if initializer is not None:
         initializer()
     try:

@@ -63,6 +63,23 @@ def unwinds(folder: str) -> Iterator[str]:
         (Path(folder) / "unwound").write_text("the finally block ran")
 
 
+class SignalledInFinalizer:
+    """Its finalizer takes the SIGTERM: the handler runs inside `__del__`, where an exception cannot propagate."""
+
+    def __del__(self) -> None:
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(WAIT_S)  # the signal interrupts this sleep, so its handler runs in here
+
+
+def terminated_in_a_finalizer(folder: str) -> Iterator[str]:
+    try:
+        SignalledInFinalizer()  # dropped at once: its finalizer runs on this line
+        time.sleep(WAIT_S)
+        yield "the task went on as if nobody had asked it to stop"
+    finally:
+        (Path(folder) / "unwound").write_text("the finally block ran")
+
+
 @pytest.fixture
 def deadline():
     """Fail the test (instead of hanging it) if it takes longer than WAIT_S."""
@@ -119,3 +136,11 @@ def test_closing_the_pool_unwinds_the_workers(tmp_path, deadline):
     assert next(stream) == "started"
     stream.close()  # as an exception or Ctrl-C in the caller's loop does: SIGTERM, which unwinds the task
     assert (tmp_path / "unwound").read_text() == "the finally block ran"
+
+
+def test_a_sigterm_that_lands_in_a_finalizer_still_unwinds_the_worker(tmp_path, deadline, capfd):
+    with pytest.raises(WorkerDiedError) as info:
+        list(run_tasks(terminated_in_a_finalizer, [str(tmp_path)], 2))
+    assert info.value.exitcode == 128 + signal.SIGTERM
+    assert (tmp_path / "unwound").read_text() == "the finally block ran"
+    assert "Exception ignored" not in capfd.readouterr().err

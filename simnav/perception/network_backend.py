@@ -20,6 +20,7 @@ from simnav.perception.stereovoxelnet import (
     prepare_pair,
 )
 from simnav.perception.stereovoxelnet.evidence_matcher import EvidenceMatcher
+from simnav.perception.stereovoxelnet.lifted import LiftedStereoNet
 from simnav.perception.stereovoxelnet.network import Network
 from simnav.resources import weights_dir
 from simnav.types import CameraModel, ComputeRecord, StereoFrame
@@ -63,15 +64,26 @@ class StereoVoxelNetPerceiver:
 
     name = "stereovoxelnet"
 
-    def __init__(self, model: Network, grid: VoxelGridSpec, sgbm: SgbmConfig | None = None) -> None:
+    def __init__(self, model: Network, grid: VoxelGridSpec, sgbm: SgbmConfig | None = None,
+                 feature_precision: str = "float32") -> None:
         """Wrap a network for trials.
 
         Args:
             model: the network, weights loaded.
             grid: the run's ROI.
             sgbm: the SGBM settings of a network with `sgbm_evidence` (None: the defaults).
+            feature_precision: float32, or bfloat16 for a lifted network's feature convs
+                (`LiftedStereoNet.set_feature_precision`).
+
+        Raises:
+            ConfigError: bfloat16 asked of the paper network.
         """
         keep_freed_memory()  # the per-frame tensors are reused instead of page-faulted back (simnav.allocator)
+        if feature_precision != "float32":
+            if not isinstance(model, LiftedStereoNet):
+                raise ConfigError(f"perception.feature_precision={feature_precision} needs a lifted network; "
+                                  f"the {model.config.architecture} network runs in float32 only: leave it float32")
+            model.set_feature_precision(feature_precision)
         self.model = model.optimize_for_inference()
         self.grid = grid
         self._evidence = EvidenceMatcher(model.config, sgbm) if model.config.sgbm_evidence else None
@@ -98,7 +110,7 @@ class StereoVoxelNetPerceiver:
         except (CheckpointError, ConfigError) as exc:
             # The network is the default backend, so a run on another rig meets this first: name the way out.
             raise type(exc)(f"{exc}; or run without the network: --perception sgbm (or oracle)") from None
-        return cls(checkpoint.model, grid, cfg.perception.sgbm)
+        return cls(checkpoint.model, grid, cfg.perception.sgbm, cfg.perception.feature_precision)
 
     def infer(self, frame: StereoFrame, max_level: int = NUM_LEVELS) -> tuple[OccupancyPyramid, ComputeRecord]:
         """Occupancy of levels 1..max_level from the stereo pair."""

@@ -174,10 +174,12 @@ class EvalReport:
 
 
 def network_perceiver(checkpoint: Path, camera: CameraModel, mode: str, root: Path, calib: dict[str, Any],
-                      grid: VoxelGridSpec, sgbm: SgbmConfig | None = None) -> tuple[StereoVoxelNetPerceiver, int]:
+                      grid: VoxelGridSpec, sgbm: SgbmConfig | None = None, feature_precision: str = "float32"
+                      ) -> tuple[StereoVoxelNetPerceiver, int]:
     """The checkpoint's network with the `mode` ("dense" / "sparse") decoder, and its parameter count.
 
-    `sgbm`: the SGBM settings a network with `sgbm_evidence` runs with (those of the table's SGBM row).
+    `sgbm`: the SGBM settings a network with `sgbm_evidence` runs with (those of the table's SGBM row);
+    `feature_precision`: `perception.feature_precision`.
 
     Raises:
         CheckpointError / DatasetError: a checkpoint made for another camera, or one that does not fit the dataset.
@@ -186,7 +188,7 @@ def network_perceiver(checkpoint: Path, camera: CameraModel, mode: str, root: Pa
     check_dataset_fits(root, calib, ckpt.config, f"of checkpoint {checkpoint}")
     params = sum(p.numel() for p in ckpt.model.parameters())
     ckpt.model.set_decoder_mode(mode)
-    return StereoVoxelNetPerceiver(ckpt.model, grid, sgbm), params
+    return StereoVoxelNetPerceiver(ckpt.model, grid, sgbm, feature_precision), params
 
 
 def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", checkpoint: Path | str | None = None,
@@ -247,7 +249,9 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
     params = 0
     for mode in DECODERS:
         if mode in decoders:
-            networks[f"network_{mode}"], params = network_perceiver(path, camera, mode, root, calib, grid, sgbm)
+            networks[f"network_{mode}"], params = network_perceiver(
+                path, camera, mode, root, calib, grid, sgbm,
+                cfg.perception.feature_precision if cfg is not None else "float32")
     perceivers.update(networks)
     ckpt_extra = load_checkpoint(path).extra
     renderer_mismatch = renderer_warning(ckpt_extra, calib, path, root)
@@ -311,6 +315,7 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
                                              for rp in trained_renderers(ckpt_extra)],
                      "warning": renderer_mismatch},
         "cd_shared_frames": shared_counts, "threshold": threshold, "threads": threads,
+        "feature_precision": cfg.perception.feature_precision if cfg is not None else "float32",
         "sgbm": to_dict(sgbm or SgbmConfig()),
         "perception": {key: {"backend": backend, "options": to_dict(cfg.perception.options) if cfg else {}}
                        for key, backend in zip(extra, perception, strict=True)},
@@ -393,7 +398,9 @@ def format_results(results: dict[str, Any]) -> str:
     """results.md: the Table-III-like comparison, one row per method and level, then the empty-cloud counts."""
     n = results["frames"]
     lines = [f"# Occupancy from stereo: SGBM vs StereoVoxelNet ({results['split']} split, {n} frames)", "",
-             f"Dataset `{results['dataset']}`; checkpoint `{results['checkpoint']}`.", "",
+             f"Dataset `{results['dataset']}`; checkpoint `{results['checkpoint']}`"
+             + ("" if results.get("feature_precision", "float32") == "float32"
+                else f"; feature convs in {results['feature_precision']}") + ".", "",
              "| Method | Level | Grid | CD (m^2) ↓ | CD, shared frames (m^2) ↓ | IoU ↑ | MACs ↓ | Parameters ↓ | "
              "CPU ms/frame ↓ |",
              "|---|---|---|---|---|---|---|---|---|"]

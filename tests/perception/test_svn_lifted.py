@@ -2,8 +2,10 @@ import dataclasses
 
 import pytest
 import torch
-from svn_helpers import TINY_H, TINY_W, images, randomise_batchnorm, tiny_camera, tiny_lifted
+from svn_helpers import TINY_H, TINY_W, images, randomise_batchnorm, tiny_camera, tiny_config, tiny_lifted
 
+from simnav.errors import ConfigError
+from simnav.perception.network_backend import StereoVoxelNetPerceiver
 from simnav.perception.stereovoxelnet import (
     CheckpointError,
     build_model,
@@ -298,3 +300,27 @@ def test_weights_with_half_context_do_not_start_a_network_without_it(tmp_path):
         load_initial_weights(path, tiny_lifted())
     # The checkpoint itself carries the branch: it loads and runs with its own config.
     assert load_checkpoint(path).config.half_context
+
+
+def test_bfloat16_feature_convs_give_float32_occupancy_close_to_the_float32_network():
+    torch.manual_seed(0)
+    model = build_model(tiny_lifted(sgbm_evidence=True)).eval()
+    randomise_batchnorm(model, seed=5)
+    left, right = images(1, seed=2)
+    disparity = torch.rand(1, TINY_H, TINY_W, generator=torch.Generator().manual_seed(1)) * 20.0
+    before = model.infer(left, right, disparity=disparity)
+    model.set_feature_precision("bfloat16")
+    after = model.infer(left, right, disparity=disparity)
+    assert after.macs == before.macs and after.active_voxels[:2] == before.active_voxels[:2]
+    for a, b in zip(after.probabilities, before.probabilities, strict=True):
+        assert a.dtype == torch.float32
+        # 8 mantissa bits in the features only: the occupancy moves by little, and not at all in most voxels.
+        assert (a - b).abs().max().item() < 0.05 and (a - b).abs().median().item() < 1e-3
+    assert not torch.equal(after.probabilities[0], before.probabilities[0])  # it did run in bfloat16
+    with pytest.raises(ValueError, match="float32, bfloat16"):
+        model.set_feature_precision("float16")
+
+
+def test_the_paper_network_refuses_bfloat16_features_with_a_one_line_error():
+    with pytest.raises(ConfigError, match="needs a lifted network.*leave it float32"):
+        StereoVoxelNetPerceiver(build_model(tiny_config()), tiny_config().grid(), feature_precision="bfloat16")

@@ -335,6 +335,7 @@ class LiftedStereoNet(nn.Module):
             self._weights_channels_last()
         self._mac_hooks = MacHooks(self)
         self.inference_optimized = False
+        self.feature_dtype = torch.float32
 
     def occupancy_heads(self) -> tuple[nn.Module, ...]:
         """The last layer of each level, coarse to fine: its output is the level's occupancy logit."""
@@ -450,6 +451,19 @@ class LiftedStereoNet(nn.Module):
             self.inference_optimized = True
         return self
 
+    def set_feature_precision(self, precision: str) -> None:
+        """Run the 2D feature convs in `precision` ("float32" or "bfloat16"); everything after them stays float32.
+
+        bfloat16 keeps float32's range with an 8-bit mantissa; on CPUs with AVX512-BF16 its convs take about half
+        the time (docs/results/lifted-network.md). The maps are cast back to float32 before the lifting samples
+        them, so the matching, the decoder and the occupancy are computed as before, on features that differ by
+        under 2% (relative norm).
+        """
+        dtypes = {"float32": torch.float32, "bfloat16": torch.bfloat16}
+        if precision not in dtypes:
+            raise ValueError(f"feature precision must be one of {', '.join(dtypes)}, got {precision!r}")
+        self.feature_dtype = dtypes[precision]
+
     def forward(self, left: torch.Tensor, right: torch.Tensor, max_level: int = NUM_LEVELS,
                 masks: Sequence[torch.Tensor] | None = None, keep_cost_volume: bool = False,
                 disparity: torch.Tensor | None = None) -> NetworkOutput:
@@ -486,7 +500,11 @@ class LiftedStereoNet(nn.Module):
                 images = torch.cat((left, right), dim=0)
                 if self.config.channels_last:
                     images = images.contiguous(memory_format=torch.channels_last)
-                half, quarter = self.features(images)
+                low_precision = self.feature_dtype != torch.float32
+                with torch.autocast(images.device.type, dtype=self.feature_dtype, enabled=low_precision):
+                    half, quarter = self.features(images)
+                if low_precision:
+                    half, quarter = half.float(), quarter.float()
                 stage_ms["features"] = (time.perf_counter() - t0) * 1e3
             b = left.shape[0]
             with sink.in_stage("lifting"):
