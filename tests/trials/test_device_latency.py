@@ -11,10 +11,12 @@ from simnav.agents.stereo_dwa import StereoDwaAgent
 from simnav.cli import run
 from simnav.errors import ConfigError
 from simnav.trials.calibration import (
+    StageMeasurer,
     calibrate_device,
     calibrate_evidence,
     drive_and_collect,
     fit_stage,
+    measure_round_robin,
     write_profile,
 )
 from simnav.trials.device import load_device_profile, perception_stages
@@ -184,3 +186,22 @@ def test_calibrate_device_cli_refuses_a_folder_as_its_output(tmp_path, capsys):
     assert run(["calibrate-device", "--out", str(tmp_path)]) == 2
     assert "expected a .yaml file path" in capsys.readouterr().err
 
+
+
+def test_the_stages_are_timed_frame_by_frame_so_a_host_drift_reaches_them_alike():
+    calls = []
+    host_ms = [10.0, 20.0, 40.0]  # the host slows down as the calibration goes on: one step per two calls
+
+    def stage(name: str, rate: float) -> StageMeasurer:
+        def measure(i: int) -> list:
+            host = host_ms[sum(1 for _, frame in calls if frame != "warm-up") // 2]
+            calls.append((name, i))
+            return [({"voxels": v}, host * rate * (1 + v / 1000)) for v in (0, 1000)]
+        return StageMeasurer(("kvoxels",), measure, lambda: calls.append((name, "warm-up")))
+
+    stages = measure_round_robin({"a": stage("a", 1.0), "b": stage("b", 2.0)}, 3)
+    assert calls == [("a", "warm-up"), ("b", "warm-up"), ("a", 0), ("b", 0), ("a", 1), ("b", 1), ("a", 2), ("b", 2)]
+    # Both stages met the same host on every frame, so their costs keep the ratio of their work, 2x (stage after
+    # stage, b would have met only the slower hosts and come out 8x a).
+    assert stages["b"].fixed_ms == pytest.approx(2 * stages["a"].fixed_ms)
+    assert stages["b"].ms_per["kvoxels"] == pytest.approx(2 * stages["a"].ms_per["kvoxels"])
