@@ -296,8 +296,11 @@ def calibrate_device(cfg: SimnavConfig, name: str, world: str = "office", frames
     if evidence is not None:
         measurers["sgbm_evidence"] = evidence
     for model in models:
+        # The paper network runs in float32 whatever `perception.feature_precision` asks of the lifted ones.
+        lifted = load_model_config(model).architecture == "lifted"
+        precision = [] if lifted else ["perception.feature_precision=float32"]
         network_cfg = with_overrides(cfg, "perception.backend=stereovoxelnet", f"perception.model={model}",
-                                     "perception.checkpoint=null")
+                                     "perception.checkpoint=null", *precision)
         measurers[f"stereovoxelnet/{model}"] = perception_measurer(network_cfg, frame_list, range(1, NUM_LEVELS + 1),
                                                                    repeats, ("gmacs", "kactive_voxels"))
     log.info("timing %d stages on %d frames, round robin", len(measurers), len(frame_list))

@@ -56,7 +56,7 @@ class VoxelPoints:
         """(B, g'^3) float32 points per voxel of the level `coarsen` levels above the finest, g' = g / 2^coarsen.
 
         Binning the points once more is exact (the same whole numbers as summing each voxel's children) and
-        much cheaper than pooling the finest grid: a frame has about ten thousand points against 64^3 voxels.
+        much cheaper than pooling the finest grid: a frame has a few thousand points in the ROI against 64^3 voxels.
         """
         g = self.grid_size >> coarsen
         flat = ((self.batch * g + (self.ix >> coarsen)) * g + (self.iy >> coarsen)) * g + (self.iz >> coarsen)
