@@ -26,13 +26,7 @@ from simnav.perception.metrics import smoothed_iou
 from simnav.perception.sgbm import SgbmPerceiver
 from simnav.training.data import subset_indices
 from simnav.training.evaluate import load_frame
-from simnav.voxels import NUM_LEVELS
-
-
-def pooled(occupied: np.ndarray, factor: int) -> np.ndarray:
-    """(g, g, g) bool -> (g/f, g/f, g/f) bool: a coarse voxel is occupied when any of its f^3 voxels is."""
-    g = occupied.shape[0] // factor
-    return occupied.reshape(g, factor, g, factor, g, factor).any(axis=(1, 3, 5))
+from simnav.voxels import NUM_LEVELS, max_pool
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -57,7 +51,7 @@ def run(argv: list[str] | None) -> int:
             truth = gt.binary(k)
             sgbm_iou[k - 1] += smoothed_iou(classical.binary(k), truth)
             for fine in range(k, NUM_LEVELS + 1):
-                iou[k - 1, fine - 1] += smoothed_iou(pooled(pred.binary(fine), 2 ** (fine - k)), truth)
+                iou[k - 1, fine - 1] += smoothed_iou(max_pool(pred.binary(fine), 2 ** (fine - k)), truth)
     n = len(ids)
     sizes = [grid.level_size(level) for level in range(1, NUM_LEVELS + 1)]
     print(f"machine: {machine()}")

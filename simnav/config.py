@@ -299,9 +299,9 @@ class PerceptionConfig:
                       "given SGBM's points, which it runs inside its call; lifted-sgbm-rows: that with separable "
                       "feature convs and SGBM on the pair's rows averaged 4x)")
     feature_precision: str = spec("float32", choices=("float32", "bfloat16"),
-                                  doc="the lifted network's 2D feature convs in this precision (bfloat16: about "
-                                      "half their time on CPUs with AVX512-BF16, the rest stays float32); the "
-                                      "device profiles were calibrated in float32")
+                                  doc="the lifted network's 2D feature convs in this precision (bfloat16: "
+                                      "about a fifth less of their time on CPUs with AVX512-BF16, the rest stays "
+                                      "float32); the device profiles were calibrated in float32")
     threads: int = spec(2, ge=1, le=256, doc="threads of the backend (torch intra-op, OpenCV); a sweep with "
                         "several workers sets cores // workers unless its `set` or grid names this key")
     sgbm: SgbmConfig = field(default_factory=SgbmConfig)

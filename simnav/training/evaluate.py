@@ -247,11 +247,11 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
     perceivers: dict[str, Perceiver] = {"sgbm": SgbmPerceiver(grid, sgbm or SgbmConfig())}
     networks: dict[str, StereoVoxelNetPerceiver] = {}
     params = 0
+    precision = cfg.perception.feature_precision if cfg is not None else "float32"
     for mode in DECODERS:
         if mode in decoders:
-            networks[f"network_{mode}"], params = network_perceiver(
-                path, camera, mode, root, calib, grid, sgbm,
-                cfg.perception.feature_precision if cfg is not None else "float32")
+            networks[f"network_{mode}"], params = network_perceiver(path, camera, mode, root, calib, grid, sgbm,
+                                                                    precision)
     perceivers.update(networks)
     ckpt_extra = load_checkpoint(path).extra
     renderer_mismatch = renderer_warning(ckpt_extra, calib, path, root)
@@ -315,7 +315,7 @@ def evaluate(data_dir: Path | str, out_dir: Path | str, split: str = "test", che
                                              for rp in trained_renderers(ckpt_extra)],
                      "warning": renderer_mismatch},
         "cd_shared_frames": shared_counts, "threshold": threshold, "threads": threads,
-        "feature_precision": cfg.perception.feature_precision if cfg is not None else "float32",
+        "feature_precision": precision,
         "sgbm": to_dict(sgbm or SgbmConfig()),
         "perception": {key: {"backend": backend, "options": to_dict(cfg.perception.options) if cfg else {}}
                        for key, backend in zip(extra, perception, strict=True)},

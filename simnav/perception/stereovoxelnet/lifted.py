@@ -454,10 +454,10 @@ class LiftedStereoNet(nn.Module):
     def set_feature_precision(self, precision: str) -> None:
         """Run the 2D feature convs in `precision` ("float32" or "bfloat16"); everything after them stays float32.
 
-        bfloat16 keeps float32's range with an 8-bit mantissa; on CPUs with AVX512-BF16 its convs take about half
-        the time (docs/results/lifted-network.md). The maps are cast back to float32 before the lifting samples
-        them, so the matching, the decoder and the occupancy are computed as before, on features that differ by
-        under 2% (relative norm).
+        bfloat16 keeps float32's range with an 8-bit mantissa; on this project's AVX512-BF16 host the features
+        took 15-20% less time (docs/results/lifted-network.md, "bfloat16 feature convs"). The maps are cast back
+        to float32 before the lifting samples them, so the matching, the decoder and the occupancy are computed as
+        before, on features that differ by under 2% (relative norm).
         """
         dtypes = {"float32": torch.float32, "bfloat16": torch.bfloat16}
         if precision not in dtypes:
