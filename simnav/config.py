@@ -419,6 +419,10 @@ class CostmapConfig:
     raytrace_range_m: float = spec(5.0, gt=0.0, doc="free space is cleared out to this range (m)")
     clearing: bool = spec(True, doc="clear cells seen free inside the field of view")
     bearing_bin_rad: float = spec(0.0087, gt=0.0, le=0.2, doc="angular bin of the polar clearing scan (rad)")
+    clear_to: str = spec("first", choices=("first", "farthest"),
+                         doc="along each bearing, clear the cells not hit this frame in front of the first obstacle "
+                             "(first: what is behind it is occluded) or of the farthest one (farthest: a phantom in "
+                             "front of a surface seen behind it is cleared, and so is what it hides)")
     hit_log_odds: float = spec(0.85, gt=0.0, le=10.0)
     miss_log_odds: float = spec(-0.4, ge=-10.0, lt=0.0)
     occupied_log_odds: float = spec(0.5, gt=0.0, le=10.0, doc="a cell at or above this is an obstacle")

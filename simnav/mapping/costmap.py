@@ -5,10 +5,15 @@ world x in [origin_x + ix * res, origin_x + (ix + 1) * res) and likewise for y. 
 of the resolution, so a rolling window that scrolls by whole cells keeps every cell's identity.
 
 Each cell holds a log-odds occupancy and a "known" flag:
-- a hit (an in-band voxel over the cell) adds `hit_log_odds`; a miss (the cell was in view, in front of the first
-  obstacle along its bearing) adds `miss_log_odds`; both are clamped to [min_log_odds, max_log_odds];
+- a hit (an in-band voxel over the cell) adds `hit_log_odds`; a miss (the cell was in view, not hit, and in front of
+  the first obstacle along its bearing, or with `clear_to: farthest` of the farthest) adds `miss_log_odds`; both
+  are clamped to [min_log_odds, max_log_odds];
 - a cell is OCCUPIED at or above `occupied_log_odds`, FREE if known and below it, UNKNOWN if never observed.
-Cells outside the field of view, or behind the first obstacle along their bearing (occluded), keep their value.
+Cells outside the field of view, or behind that obstacle along their bearing (occluded), keep their value.
+`clear_to: farthest` is for perception that streaks phantoms along the line of sight in front of a real surface
+(stereo at a depth edge): the streak is each bearing's first hit, so the first-hit rule can never clear the
+streaks of earlier frames behind this frame's one; the farthest-hit rule does, and clears what a real near obstacle
+hides as well.
 The cost grid (uint8, costmap_2d values) is recomputed lazily from the state: lethal obstacles, inflation around
 them, unknown (255) where nothing was ever seen unless inflation makes it inscribed or lethal.
 """
@@ -257,7 +262,8 @@ class Costmap:
         return CostmapUpdate(int(hits.sum()), int(misses.sum()), len(obs.obstacles_world))
 
     def _misses(self, obs: Observation, hits: np.ndarray) -> np.ndarray:
-        """Cells seen free this frame: in view, within raytrace range and in front of their bearing's first hit."""
+        """Cells seen free this frame: in view, within raytrace range, not hit, and in front of their bearing's
+        first hit (or farthest, `costmap.clear_to`)."""
         cfg = self.cfg
         misses = np.zeros(self.shape, dtype=bool)
         # Only cells under the ROI and within raytrace range can be seen; bound the work to their bounding box.
@@ -279,8 +285,8 @@ class Costmap:
         keep = (r <= cfg.raytrace_range_m) & ~hits[cells[:, 0], cells[:, 1]]
         cells, centres, d, r = cells[keep], centres[keep], d[keep], r[keep]
         bins = np.floor((np.arctan2(d[:, 1], d[:, 0]) + math.pi) / cfg.bearing_bin_rad).astype(np.int64)
-        first = obs.first_hit_range(cfg.bearing_bin_rad)
-        in_front = r < first[bins % len(first)]
+        limit = obs.hit_range(cfg.bearing_bin_rad, cfg.clear_to)
+        in_front = r < limit[bins % len(limit)]
         cells, centres = cells[in_front], centres[in_front]
         seen = obs.observable(centres)
         cells = cells[seen]

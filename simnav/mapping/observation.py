@@ -175,10 +175,26 @@ class Observation:
         Returns:
             (n_bins,) float64 ranges (m); +inf where no obstacle was seen.
         """
+        return self.hit_range(bin_rad, "first")
+
+    def hit_range(self, bin_rad: float, which: str) -> np.ndarray:
+        """Ground range from the camera to the nearest ("first") or farthest ("farthest") in-band obstacle, per bin.
+
+        Either way a voxel counts at the range of its near side, over every bin its horizontal extent subtends
+        (`first_hit_range`).
+
+        Args:
+            bin_rad: bin width (rad); bin b spans world bearings [-pi + b * bin_rad, -pi + (b + 1) * bin_rad).
+            which: "first" or "farthest".
+
+        Returns:
+            (n_bins,) float64 ranges (m); +inf where no obstacle was seen.
+        """
+        if which not in ("first", "farthest"):
+            raise ValueError(f"a hit range is the first or the farthest, not {which!r}")
         n_bins = math.ceil(2 * math.pi / bin_rad)
-        first = np.full(n_bins, np.inf)
         if len(self.obstacles_world) == 0:
-            return first
+            return np.full(n_bins, np.inf)
         d = self.obstacles_world[:, :2] - self.camera_xy
         r = np.hypot(d[:, 0], d[:, 1])
         half = self.voxel_size_m / 2 * math.sqrt(2.0)  # half-diagonal: the widest the voxel can look
@@ -192,5 +208,10 @@ class Observation:
         # Offsets 0..count-1 within each voxel's run of bins.
         run_start = np.repeat(np.cumsum(count) - count, count)
         bins = (starts + np.arange(count.sum()) - run_start) % n_bins
-        np.minimum.at(first, bins, np.repeat(near, count))
-        return first
+        if which == "first":
+            ranges = np.full(n_bins, np.inf)
+            np.minimum.at(ranges, bins, np.repeat(near, count))
+            return ranges
+        ranges = np.full(n_bins, -np.inf)
+        np.maximum.at(ranges, bins, np.repeat(near, count))
+        return np.where(np.isfinite(ranges), ranges, np.inf)

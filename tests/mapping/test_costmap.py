@@ -110,6 +110,34 @@ def test_occluded_cells_keep_what_they_had():
     assert np.all(box_state(cmap, (1.0, -0.3), (1.8, 0.3)) == STATE_FREE)
 
 
+def test_clearing_to_the_farthest_hit_removes_a_phantom_that_the_first_hit_rule_keeps():
+    # A wall at 3 m; a phantom blob at 2 m was marked by earlier frames. This frame sees the wall and, on the same
+    # bearings nearer the camera, a new smear at 1.2 m (a stereo streak along the line of sight), not the blob.
+    wall = box_points((3.0, -1.0, 0.1), (3.1, 1.0, 0.4))
+    smear = box_points((1.2, -0.3, 0.1), (1.3, 0.3, 0.4))
+    phantom = np.array([[2.0, y] for y in np.arange(-0.2, 0.21, 0.05)])
+    kept = {}
+    for rule in ("first", "farthest"):
+        cmap = Costmap.local(CostmapConfig(clear_to=rule))
+        cmap.mark_obstacles_world(phantom)
+        observe(cmap, np.concatenate([wall, smear]), times=10)
+        kept[rule] = np.array([state_at(cmap, tuple(xy)) for xy in phantom])
+        # Either way the surfaces this frame hits stay obstacles.
+        assert state_at(cmap, (3.05, 0.0)) == STATE_OCCUPIED
+        assert state_at(cmap, (1.25, 0.0)) == STATE_OCCUPIED
+    # Behind the smear the first-hit rule calls the blob occluded and keeps it; the farthest-hit rule clears it.
+    assert np.all(kept["first"] == STATE_OCCUPIED)
+    assert np.all(kept["farthest"] == STATE_FREE)
+
+
+def test_the_farthest_hit_rule_still_keeps_what_lies_behind_the_last_surface():
+    cmap = Costmap.local(CostmapConfig(clear_to="farthest"))
+    cmap.mark_obstacles_world(np.array([[3.5, 0.0]]))
+    observe(cmap, box_points((2.0, -1.0, 0.0), (2.1, 1.0, 0.5)), times=10)
+    assert state_at(cmap, (3.5, 0.0)) == STATE_OCCUPIED
+    assert state_at(cmap, (3.0, 0.5)) == STATE_UNKNOWN
+
+
 def test_near_field_below_the_vertical_fov_is_not_cleared():
     cmap = Costmap.local(CFG)
     # A low obstacle right in front of the camera (0.25 m ahead): the band there is below the image.
