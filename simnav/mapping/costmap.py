@@ -262,8 +262,10 @@ class Costmap:
         return CostmapUpdate(int(hits.sum()), int(misses.sum()), len(obs.obstacles_world))
 
     def _misses(self, obs: Observation, hits: np.ndarray) -> np.ndarray:
-        """Cells seen free this frame: in view, within raytrace range, not hit, and in front of their bearing's
-        first hit (or farthest, `costmap.clear_to`)."""
+        """Cells seen free this frame: in view, in raytrace range, not hit, in front of their bearing's limit.
+
+        The limit is the bearing's first hit, or its farthest with `costmap.clear_to: farthest`.
+        """
         cfg = self.cfg
         misses = np.zeros(self.shape, dtype=bool)
         # Only cells under the ROI and within raytrace range can be seen; bound the work to their bounding box.

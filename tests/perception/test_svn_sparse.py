@@ -9,7 +9,14 @@ from simnav.perception.stereovoxelnet import build_model
 from simnav.perception.stereovoxelnet.blocks import init_weights
 from simnav.perception.stereovoxelnet.decoder import OctreeDecoder
 from simnav.perception.stereovoxelnet.macs import MacSink
-from simnav.perception.stereovoxelnet.sparse_conv import SparseVoxels, submanifold_conv3, upconv_children
+from simnav.perception.stereovoxelnet.sparse_conv import (
+    SparseVoxels,
+    children_neighbour_table,
+    children_sites,
+    neighbour_table,
+    submanifold_conv3,
+    upconv_children,
+)
 
 
 def _surface_masks(batch: int, seed: int) -> list[torch.Tensor]:
@@ -90,6 +97,18 @@ def test_sparse_layers_equal_dense_convolutions():
 def _network(decoder: str):
     model = build_model(tiny_config(decoder=decoder), seed=0).eval()
     return model
+
+
+@pytest.mark.parametrize(("batch", "grid", "parents"), [(1, 32, 188), (2, 16, 900), (1, 4, 64)])
+def test_children_neighbours_found_on_the_parent_grid_equal_those_found_on_their_own(batch, grid, parents):
+    # Random unique parents (a full grid at 4^3: every neighbour present), sorted as nonzero() gives them.
+    torch.manual_seed(grid)
+    flat = torch.randperm(batch * grid ** 3)[:parents].sort().values
+    sites = torch.stack((flat // grid ** 3, flat // grid ** 2 % grid, flat // grid % grid, flat % grid), dim=1)
+    expected = neighbour_table(children_sites(sites), batch, 2 * grid)
+    assert torch.equal(children_neighbour_table(sites, batch, grid), expected)
+    # Some children lack a neighbour (the zero row) and some have one, unless the grid is full.
+    assert (expected == 8 * parents).any() and (expected < 8 * parents).any()
 
 
 def test_empty_coarse_prediction_costs_nothing_deeper():

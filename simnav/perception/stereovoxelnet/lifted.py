@@ -88,6 +88,7 @@ from simnav.perception.stereovoxelnet.output import NetworkOutput
 from simnav.perception.stereovoxelnet.slice_conv import SliceConv3d
 from simnav.perception.stereovoxelnet.sparse_conv import (
     SparseVoxels,
+    children_neighbour_table,
     children_sites,
     neighbour_table,
     submanifold_conv3,
@@ -267,9 +268,14 @@ class SparseLevel(nn.Module):
         self.bn2 = nn.BatchNorm1d(HIDDEN)
         self.head = nn.Linear(HIDDEN, 1)
 
-    def forward(self, x: SparseVoxels, sink: MacSink) -> tuple[torch.Tensor, torch.Tensor]:
-        """N sites with (N, in_ch) features -> ((N, HIDDEN) features, (N,) logits)."""
-        table = neighbour_table(x.sites, x.batch_size, x.grid_size)
+    def forward(self, x: SparseVoxels, sink: MacSink, table: torch.Tensor | None = None
+                ) -> tuple[torch.Tensor, torch.Tensor]:
+        """N sites with (N, in_ch) features -> ((N, HIDDEN) features, (N,) logits).
+
+        `table`: the sites' `neighbour_table`, when the caller has it (None: found here).
+        """
+        if table is None:
+            table = neighbour_table(x.sites, x.batch_size, x.grid_size)
         x = SparseVoxels(x.sites, self.reduce(x.features), x.batch_size, x.grid_size)
         h = sparse_bn_relu(submanifold_conv3(x, self.conv1.weight, table, sink), self.bn1)
         h = sparse_bn_relu(submanifold_conv3(SparseVoxels(x.sites, h, x.batch_size, x.grid_size),
@@ -590,7 +596,9 @@ class LiftedStereoNet(nn.Module):
         active: list[int] = []
         with sink.in_stage("decoder_l1"):
             t0 = time.perf_counter()
-            x1 = self.level1(F.max_pool3d(volume, 4))
+            # The 16^3 pooling first, and the 8^3 one from it: the same maxima for an eighth of the reads.
+            pooled2 = F.max_pool3d(volume, 2)
+            x1 = self.level1(F.max_pool3d(pooled2, 2))
             p = torch.sigmoid(self.head1(x1))[:, 0]
             stage_ms["decoder_l1"] = (time.perf_counter() - t0) * 1e3
         probs.append(p)
@@ -600,7 +608,7 @@ class LiftedStereoNet(nn.Module):
         with sink.in_stage("decoder_l2"):
             t0 = time.perf_counter()
             area = children_mask(self.decoder.mask(p, 1, masks))
-            x2 = self.level2(torch.cat((F.max_pool3d(volume, 2), F.interpolate(x1, scale_factor=2.0)), dim=1))
+            x2 = self.level2(torch.cat((pooled2, F.interpolate(x1, scale_factor=2.0)), dim=1))
             p = torch.sigmoid(self.head2(x2))[:, 0] * area
             stage_ms["decoder_l2"] = (time.perf_counter() - t0) * 1e3
         probs.append(p)
@@ -629,7 +637,8 @@ class LiftedStereoNet(nn.Module):
                             self.free_far4[flat], sink))
                 feats = torch.cat((own, up.repeat_interleave(8, dim=0)), dim=1)
                 block = self.level3 if level == 3 else self.level4
-                h, logits = block(SparseVoxels(sites, feats, b, g), sink)
+                table = children_neighbour_table(parents, b, g // 2)
+                h, logits = block(SparseVoxels(sites, feats, b, g), sink, table)
                 site_p = torch.sigmoid(logits)
                 p = site_p.new_zeros(b, g, g, g).index_put((sites[:, 0], sites[:, 1], sites[:, 2], sites[:, 3]),
                                                            site_p)

@@ -94,6 +94,34 @@ def neighbour_table(sites: torch.Tensor, batch_size: int, grid_size: int) -> tor
     return index[flat[:, None] + ((off[:, 0] * g + off[:, 1]) * g + off[:, 2])[None]]
 
 
+# For child r (in `_CHILDREN` order) of a parent and neighbour offset d (in `_OFFSETS` order): the child's
+# neighbour 2a + r + d is child r' of the parent's neighbour a + e, with e = floor((r + d) / 2), r' = r + d - 2e.
+_SUM = _CHILDREN[:, None, :] + _OFFSETS[None, :, :]  # (8, 27, 3), each in -1..2
+_PARENT_STEP = torch.div(_SUM, 2, rounding_mode="floor")
+_PARENT_OFFSET = (_PARENT_STEP[..., 0] + 1) * 9 + (_PARENT_STEP[..., 1] + 1) * 3 + _PARENT_STEP[..., 2] + 1
+_CHILD_SLOT = (_SUM - 2 * _PARENT_STEP) @ torch.tensor([4, 2, 1])
+
+
+def children_neighbour_table(parents: torch.Tensor, batch_size: int, parent_grid_size: int) -> torch.Tensor:
+    """`neighbour_table` of `children_sites(parents)`, found on the parents' grid (8x fewer cells to index).
+
+    Every parent contributes all 8 of its children, contiguously, so a child's neighbour is a child of one of its
+    parent's 27 neighbours, or missing when that parent is not in `parents`.
+
+    Args:
+        parents: (P, 4) int64 [b, ix, iy, iz], unique.
+        batch_size: B.
+        parent_grid_size: g of the parents' grid (the children's is 2g).
+
+    Returns:
+        (8P, 27) int64 rows into the children's feature matrix, 8P (its extra zero row) for a missing neighbour.
+    """
+    p = parents.shape[0]
+    rows = neighbour_table(parents, batch_size, parent_grid_size)[:, _PARENT_OFFSET.to(parents.device)]
+    child = _CHILD_SLOT.to(parents.device)
+    return torch.where(rows < p, rows * 8 + child, 8 * p).reshape(8 * p, 27)
+
+
 def _gather(features: torch.Tensor, table: torch.Tensor) -> torch.Tensor:
     """(N, C) features, (M, 27) rows (N = zero row) -> (M, 27*C)."""
     padded = torch.cat((features, features.new_zeros(1, features.shape[1])), dim=0)
