@@ -30,6 +30,7 @@ from simnav.errors import ConfigError
 from simnav.io import atomic_write_bytes
 from simnav.perception.stereovoxelnet import CheckpointError, StereoVoxelNetConfig, build_model, save_checkpoint
 from simnav.perception.stereovoxelnet.checkpoint import load_checkpoint, read_payload, require_keys
+from simnav.training.narrowing import narrow_quarter_weights
 from simnav.types import CameraModel
 
 FORMAT = "simnav-train/1"
@@ -199,6 +200,9 @@ GROWTH_FIELDS = {"half_context": "features.half_context.", "level3_half_lift": "
 #: not the shapes of its weights: weights made with one value start a run with another (`--init`; the run
 #: fine-tunes them to it), but a run resumes only as it began.
 RESAMPLING_FIELDS = ("lift_min_span_px", "sgbm_downsample", "sgbm_row_downsample")
+#: Model config fields whose smaller value a run can start from weights made with a larger one (`--init`): the
+#: layers they size keep a subset of their channels (simnav.training.narrowing).
+NARROWING_FIELDS = ("quarter_channels",)
 
 
 def check_same_model(stored: StereoVoxelNetConfig, preset: StereoVoxelNetConfig, path: Path | str,
@@ -210,15 +214,16 @@ def check_same_model(stored: StereoVoxelNetConfig, preset: StereoVoxelNetConfig,
         preset: the run's model config.
         path: the checkpoint, for the message.
         use: what the message tells the user to do with the preset it was made with.
-        grow: also accept weights without a branch of `GROWTH_FIELDS` that the preset turns on, and other values
-            of `RESAMPLING_FIELDS` (for `--init`).
+        grow: also accept weights without a branch of `GROWTH_FIELDS` that the preset turns on, other values
+            of `RESAMPLING_FIELDS`, and larger values of `NARROWING_FIELDS` (for `--init`).
 
     Raises:
         CheckpointError: one line naming the differing fields.
     """
     a, b = to_dict(stored), to_dict(preset)
     diff = [f"{k} {a[k]!r} vs {b[k]!r}" for k in a if k not in RUNTIME_FIELDS and a[k] != b[k]
-            and not (grow and ((k in GROWTH_FIELDS and not a[k]) or k in RESAMPLING_FIELDS))]
+            and not (grow and ((k in GROWTH_FIELDS and not a[k]) or k in RESAMPLING_FIELDS
+                               or (k in NARROWING_FIELDS and a[k] > b[k])))]
     if diff:
         raise CheckpointError(f"checkpoint {path} was trained with another model config ({'; '.join(diff)} "
                               f"[checkpoint vs preset]); {use} the preset it was made with")
@@ -256,7 +261,9 @@ def load_initial_weights(path: Path | str, model_config: StereoVoxelNetConfig) -
         require_keys(payload, ("model_config", "state_dict"), path, "initial weights")
         stored = stored_model_config(payload, path)
         check_same_model(stored, model_config, path, "start from it with", grow=True)
-        return grow_weights(dict(payload["state_dict"]), stored, model_config)
+        weights = narrow_quarter_weights(dict(payload["state_dict"]), stored.quarter_channels,
+                                         model_config.quarter_channels, model_config.lift_groups)
+        return grow_weights(weights, stored, model_config)
     loaded = load_checkpoint(path, expected_config=model_config)
     check_same_model(loaded.config, model_config, path, "start from it with", grow=True)
     shift = loaded.extra.get("decision_threshold", {}).get("logit_shift")
@@ -266,4 +273,6 @@ def load_initial_weights(path: Path | str, model_config: StereoVoxelNetConfig) -
         with torch.no_grad():
             for head in loaded.model.occupancy_heads():
                 head.bias.sub_(float(shift))
-    return grow_weights(loaded.model.state_dict(), loaded.config, model_config)
+    weights = narrow_quarter_weights(loaded.model.state_dict(), loaded.config.quarter_channels,
+                                     model_config.quarter_channels, model_config.lift_groups)
+    return grow_weights(weights, loaded.config, model_config)

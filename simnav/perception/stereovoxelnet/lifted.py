@@ -6,7 +6,8 @@ exactly, has to be learned. Here each voxel centre is projected into both featur
 and only the matching score and the occupancy decision are learned. The octree stays: coarse to fine levels, a
 sparse decoder that computes only below occupied voxels, and early exit through `max_level`.
 
-    left, right (B, 3, H, W) -> MatchingFeatures (shared) -> half (B, 16, H/2, W/2), quarter (B, 32, H/4, W/4)
+    left, right (B, 3, H, W) -> MatchingFeatures (shared) -> half (B, 16, H/2, W/2), quarter (B, Q, H/4, W/4)
+        (Q = `quarter_channels`, 32; the `lifted-sgbm-narrow` preset's 16 halve the dense lifting's sampling)
         (with `half_context`, half += up2(conv1x1(the quarter body)): context for the 64^3 level's matching)
     lifting (32^3, every voxel in view; coordinates fixed per camera and ROI, buffers):
         quarter maps -> matching_features (8-group correlation x K depth samples, 8 left channels, 3 geometry)
@@ -95,9 +96,8 @@ from simnav.perception.stereovoxelnet.sparse_conv import (
 )
 from simnav.voxels import NUM_LEVELS
 
-#: Channels of the half- and quarter-resolution matching features.
+#: Channels of the half-resolution matching features (the quarter map's are `quarter_channels`, 32 by default).
 HALF_CHANNELS = 16
-QUARTER_CHANNELS = 32
 #: Left-feature channels passed on as appearance.
 LEFT_CHANNELS = 8
 #: Channels of the 3D heads.
@@ -139,7 +139,7 @@ class ResidualBlock2d(nn.Module):
 
 
 class MatchingFeatures(nn.Module):
-    """Shared 2D feature extractor: (B, 3, H, W) -> (B, 16, H/2, W/2) and (B, 32, H/4, W/4).
+    """Shared 2D feature extractor: (B, 3, H, W) -> (B, 16, H/2, W/2) and (B, Q, H/4, W/4), Q = `quarter_channels`.
 
     The last layer of each output is a plain (biased) 1x1 conv: correlation needs signed features.
 
@@ -152,16 +152,17 @@ class MatchingFeatures(nn.Module):
             branch starts as the same function (`simnav train --init`).
     """
 
-    def __init__(self, half_context: bool = False, separable: bool = False) -> None:
+    def __init__(self, half_context: bool = False, separable: bool = False, quarter_channels: int = 32) -> None:
         super().__init__()
+        quarter = quarter_channels
         self.stem = nn.Sequential(conv_bn(3, 16, 3, 2, 1), nn.ReLU(inplace=True),
                                   conv3x3_bn(16, 16, separable=separable), nn.ReLU(inplace=True))
         self.half_out = nn.Conv2d(16, HALF_CHANNELS, 1)
-        self.down = nn.Sequential(conv_bn(16, QUARTER_CHANNELS, 3, 2, 1), nn.ReLU(inplace=True))
-        self.body = nn.Sequential(ResidualBlock2d(QUARTER_CHANNELS, separable=separable),
-                                  ResidualBlock2d(QUARTER_CHANNELS, 2, separable=separable))
-        self.quarter_out = nn.Conv2d(QUARTER_CHANNELS, QUARTER_CHANNELS, 1)
-        self.half_context = (nn.Sequential(nn.Conv2d(QUARTER_CHANNELS, HALF_CHANNELS, 1),
+        self.down = nn.Sequential(conv_bn(16, quarter, 3, 2, 1), nn.ReLU(inplace=True))
+        self.body = nn.Sequential(ResidualBlock2d(quarter, separable=separable),
+                                  ResidualBlock2d(quarter, 2, separable=separable))
+        self.quarter_out = nn.Conv2d(quarter, quarter, 1)
+        self.half_context = (nn.Sequential(nn.Conv2d(quarter, HALF_CHANNELS, 1),
                                            nn.Upsample(scale_factor=2.0, mode="bilinear", align_corners=False))
                              if half_context else None)
         self.zero_half_context()
@@ -312,7 +313,7 @@ class LiftedStereoNet(nn.Module):
         if config.architecture != "lifted":
             raise ValueError(f"LiftedStereoNet needs architecture lifted, got {config.architecture}")
         self.config = config
-        self.features = MatchingFeatures(config.half_context, config.separable_features)
+        self.features = MatchingFeatures(config.half_context, config.separable_features, config.quarter_channels)
         lifted_in = config.lift_groups * config.lift_samples + LEFT_CHANNELS + GEOMETRY_CHANNELS
         self.embed3 = Embedding(lifted_in)
         self.embed4 = Embedding(lifted_in)

@@ -97,6 +97,10 @@ class StereoVoxelNetConfig:
                                                 "second and the residual body's four) are depthwise-separable "
                                                 "(stereovoxelnet.lifted.conv3x3_bn); trained by distillation from "
                                                 "a network with dense ones (simnav distill-features)")
+    quarter_channels: int = spec(32, ge=8, le=64, doc="lifted: channels of the quarter-resolution matching map and of "
+                                                      "the residual body before it; the dense 32^3 lifting "
+                                                      "samples and correlates them at every voxel in view, so "
+                                                      "its cost scales with them (a multiple of lift_groups)")
     sgbm_downsample: int = spec(1, ge=1, le=4, doc="lifted with sgbm_evidence: SGBM runs on the input pair "
                                                    "area-averaged by this factor, with the disparity range divided "
                                                    "by it (2: an eighth of the pixel-disparities)")
@@ -127,6 +131,9 @@ class StereoVoxelNetConfig:
                 raise ValueError(f"sgbm_downsample x sgbm_row_downsample ({self.sgbm_downsample} x "
                                  f"{self.sgbm_row_downsample}) must divide the input height {self.input_height_px} px")
         if self.architecture == "lifted":
+            if self.quarter_channels % self.lift_groups:
+                raise ValueError(f"quarter_channels {self.quarter_channels} must be a multiple of lift_groups "
+                                 f"{self.lift_groups}: each correlation group takes as many channels")
             if self.decoder == "straight":
                 raise ValueError("the lifted architecture decodes the octree level by level; use decoder sparse "
                                  "or dense, not straight")
