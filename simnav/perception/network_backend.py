@@ -33,7 +33,8 @@ SHIPPED_CHECKPOINTS = {"sim": "stereovoxelnet-sim.pt", "lifted": "stereovoxelnet
                        "lifted-sgbm-fast": "stereovoxelnet-lifted-sgbm-fast.pt",
                        "lifted-sgbm-separable": "stereovoxelnet-lifted-sgbm-separable.pt",
                        "lifted-sgbm-rows": "stereovoxelnet-lifted-sgbm-rows.pt",
-                       "lifted-sgbm-free": "stereovoxelnet-lifted-sgbm-free.pt"}
+                       "lifted-sgbm-free": "stereovoxelnet-lifted-sgbm-free.pt",
+                       "lifted-sgbm-narrow": "stereovoxelnet-lifted-sgbm-narrow.pt"}
 
 
 def shipped_checkpoint(model: str | None = None) -> Path:
