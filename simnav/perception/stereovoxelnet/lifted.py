@@ -150,6 +150,8 @@ class MatchingFeatures(nn.Module):
             at quarter-resolution i / 2 - 1/4 instead of i / 2 (one input px); the offset is the same in both
             eyes, so it moves no disparity. The conv starts at zero: a network grown from weights without the
             branch starts as the same function (`simnav train --init`).
+        separable: the same-size 3x3 convs are depthwise-separable (`conv3x3_bn`).
+        quarter_channels: Q, the width of the quarter-resolution body and map.
     """
 
     def __init__(self, half_context: bool = False, separable: bool = False, quarter_channels: int = 32) -> None:
