@@ -261,9 +261,7 @@ def load_initial_weights(path: Path | str, model_config: StereoVoxelNetConfig) -
         require_keys(payload, ("model_config", "state_dict"), path, "initial weights")
         stored = stored_model_config(payload, path)
         check_same_model(stored, model_config, path, "start from it with", grow=True)
-        weights = narrow_quarter_weights(dict(payload["state_dict"]), stored.quarter_channels,
-                                         model_config.quarter_channels, model_config.lift_groups)
-        return grow_weights(weights, stored, model_config)
+        return _adapted_weights(dict(payload["state_dict"]), stored, model_config)
     loaded = load_checkpoint(path, expected_config=model_config)
     check_same_model(loaded.config, model_config, path, "start from it with", grow=True)
     shift = loaded.extra.get("decision_threshold", {}).get("logit_shift")
@@ -273,6 +271,11 @@ def load_initial_weights(path: Path | str, model_config: StereoVoxelNetConfig) -
         with torch.no_grad():
             for head in loaded.model.occupancy_heads():
                 head.bias.sub_(float(shift))
-    weights = narrow_quarter_weights(loaded.model.state_dict(), loaded.config.quarter_channels,
-                                     model_config.quarter_channels, model_config.lift_groups)
-    return grow_weights(weights, loaded.config, model_config)
+    return _adapted_weights(loaded.model.state_dict(), loaded.config, model_config)
+
+
+def _adapted_weights(weights: dict[str, torch.Tensor], stored: StereoVoxelNetConfig, preset: StereoVoxelNetConfig
+                     ) -> dict[str, torch.Tensor]:
+    """A `stored` model's weights for a `preset` run: its quarter map narrowed, then its new branches grown."""
+    narrowed = narrow_quarter_weights(weights, stored.quarter_channels, preset.quarter_channels, preset.lift_groups)
+    return grow_weights(narrowed, stored, preset)

@@ -4,18 +4,11 @@ from __future__ import annotations
 
 import pytest
 import torch
-from svn_helpers import images, tiny_lifted
+from svn_helpers import images, tiny_camera, tiny_lifted
 
 from simnav.perception.stereovoxelnet import CheckpointError, build_model, save_checkpoint
 from simnav.training.narrowing import quarter_channel_subsets
 from simnav.training.state import load_initial_weights
-from simnav.types import CameraModel
-
-
-def camera(cfg) -> CameraModel:
-    """A camera that fits `cfg`: its input size, focal length and baseline, principal point at the centre."""
-    w, h = cfg.input_width_px, cfg.input_height_px
-    return CameraModel(w, h, cfg.fx_px, cfg.fx_px, (w - 1) / 2, (h - 1) / 2, cfg.baseline_m, 0.05, 20.0)
 
 
 def test_quarter_channels_must_split_into_the_correlation_groups():
@@ -26,7 +19,7 @@ def test_quarter_channels_must_split_into_the_correlation_groups():
 def test_a_narrow_network_starts_from_a_wide_ones_weights_with_a_subset_of_its_quarter_channels(tmp_path):
     wide_cfg = tiny_lifted(half_context=True, separable_features=True)
     wide = build_model(wide_cfg, seed=1).eval()
-    path = save_checkpoint(tmp_path / "wide.pt", wide, wide_cfg, camera(wide_cfg))
+    path = save_checkpoint(tmp_path / "wide.pt", wide, wide_cfg, tiny_camera(wide_cfg))
     narrow_cfg = tiny_lifted(half_context=True, separable_features=True, quarter_channels=16)
     narrow = build_model(narrow_cfg, seed=2)
     weights = load_initial_weights(path, narrow_cfg)
@@ -54,6 +47,6 @@ def test_a_narrow_network_starts_from_a_wide_ones_weights_with_a_subset_of_its_q
 
 def test_weights_of_a_narrower_quarter_map_do_not_start_a_wider_one(tmp_path):
     narrow_cfg = tiny_lifted(quarter_channels=16)
-    path = save_checkpoint(tmp_path / "narrow.pt", build_model(narrow_cfg), narrow_cfg, camera(narrow_cfg))
+    path = save_checkpoint(tmp_path / "narrow.pt", build_model(narrow_cfg), narrow_cfg, tiny_camera(narrow_cfg))
     with pytest.raises(CheckpointError, match="quarter_channels 16 vs 32"):
         load_initial_weights(path, tiny_lifted())

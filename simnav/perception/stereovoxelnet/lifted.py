@@ -91,7 +91,6 @@ from simnav.perception.stereovoxelnet.sparse_conv import (
     SparseVoxels,
     children_neighbour_table,
     children_sites,
-    neighbour_table,
     submanifold_conv3,
 )
 from simnav.voxels import NUM_LEVELS
@@ -271,14 +270,8 @@ class SparseLevel(nn.Module):
         self.bn2 = nn.BatchNorm1d(HIDDEN)
         self.head = nn.Linear(HIDDEN, 1)
 
-    def forward(self, x: SparseVoxels, sink: MacSink, table: torch.Tensor | None = None
-                ) -> tuple[torch.Tensor, torch.Tensor]:
-        """N sites with (N, in_ch) features -> ((N, HIDDEN) features, (N,) logits).
-
-        `table`: the sites' `neighbour_table`, when the caller has it (None: found here).
-        """
-        if table is None:
-            table = neighbour_table(x.sites, x.batch_size, x.grid_size)
+    def forward(self, x: SparseVoxels, sink: MacSink, table: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """N sites with (N, in_ch) features and their (N, 27) `neighbour_table` -> ((N, HIDDEN), (N,) logits)."""
         x = SparseVoxels(x.sites, self.reduce(x.features), x.batch_size, x.grid_size)
         h = sparse_bn_relu(submanifold_conv3(x, self.conv1.weight, table, sink), self.bn1)
         h = sparse_bn_relu(submanifold_conv3(SparseVoxels(x.sites, h, x.batch_size, x.grid_size),
