@@ -293,11 +293,12 @@ class PerceptionConfig:
                             "classical pipeline; oracle: the renderer's true depth; or a plug-in")
     checkpoint: str | None = spec(None, doc="StereoVoxelNet checkpoint path (or a plug-in's, if it reads one); "
                                             "None = the shipped one")
-    model: str = spec("lifted-sgbm-rows", doc="StereoVoxelNet model preset (configs/models/NAME.yaml): the "
+    model: str = spec("lifted-sgbm-narrow", doc="StereoVoxelNet model preset (configs/models/NAME.yaml): the "
                       "checkpoint must fit it; with no checkpoint given, the preset's shipped one runs (sim: the "
                       "paper's architecture; lifted: simnav's geometric lifting; lifted-sgbm: that network also "
                       "given SGBM's points, which it runs inside its call; lifted-sgbm-rows: that with separable "
-                      "feature convs and SGBM on the pair's rows averaged 4x)")
+                      "feature convs and SGBM on the pair's rows averaged 4x; lifted-sgbm-narrow: that with a "
+                      "16-channel quarter map)")
     feature_precision: str = spec("float32", choices=("float32", "bfloat16"),
                                   doc="the lifted network's 2D feature convs in this precision (bfloat16: "
                                       "about a fifth less of their time on CPUs with AVX512-BF16, the rest stays "
@@ -362,9 +363,9 @@ class TrialConfig:
                         doc="delay from image to wheels: the tick's executed work on the computer `device` "
                             "(the same on every host), none, this host's measured compute time, a fixed time, "
                             "or the measured time x latency_scale")
-    device: str = spec("project-machine-epyc", doc="compute profile of `latency: device`: a name in "
-                       "configs/devices/ or a profile YAML path (simnav.trials.device); project-machine-epyc has a "
-                       "stage for every shipped network preset but lifted-sgbm-free")
+    device: str = spec("project-machine-epyc-4", doc="compute profile of `latency: device`: a name in "
+                       "configs/devices/ or a profile YAML path (simnav.trials.device); project-machine-epyc-4 "
+                       "has a stage for every shipped network preset")
     latency_fixed_s: float = spec(0.1, ge=0.0, le=10.0)
     latency_scale: float = spec(1.0, gt=0.0, le=100.0)
     end_on_collision: bool = spec(False, doc="end the trial at the first collision (BARN); else count and go on")

@@ -1,4 +1,4 @@
-"""The trials of a sweep: one job per grid point x world x seed, its checks, and running one in this process.
+"""The trials of a sweep: one job per configuration (case x grid point), world and seed; checks; one trial run here.
 
 Each trial writes `<out>/<config id>/<world>/seed<N>/`; a trial whose metrics.json holds an outcome is done and
 is not run again, so an interrupted sweep resumes where it stopped. A finished trial whose saved config.yaml
@@ -55,7 +55,7 @@ class TrialJob:
 
 
 def sweep_jobs(spec: SweepSpec, out_dir: Path) -> list[TrialJob]:
-    """Every trial of the sweep, in order: grid point, then world, then seed."""
+    """Every trial of the sweep, in order: configuration (case x grid point), then world, then seed."""
     jobs = []
     for cid, grid_overrides in spec.variants():
         for world in spec.worlds:
@@ -69,7 +69,7 @@ def validate_sweep(spec: SweepSpec, jobs: Sequence[TrialJob]) -> None:
     """Resolve every config and world once, so that bad input fails before any trial runs.
 
     Raises:
-        ConfigError: a grid point whose config the loader refuses, naming it and the key.
+        ConfigError: a configuration (case x grid point) the loader refuses, naming it and the key.
         WorldError: an unknown world.
     """
     from simnav.sim.world_sources import resolve_world  # noqa: PLC0415 - keeps `import simnav` light
@@ -79,7 +79,7 @@ def validate_sweep(spec: SweepSpec, jobs: Sequence[TrialJob]) -> None:
             cfg = job.config()
             cfg.trial.physics_steps_per_tick(cfg.physics.rate_hz)
         except ConfigError as exc:
-            raise ConfigError(f"sweep {spec.name}, grid point {job.config_id}: {exc}") from None
+            raise ConfigError(f"sweep {spec.name}, configuration {job.config_id}: {exc}") from None
     for world in spec.worlds:
         resolve_world(world)
 

@@ -10,6 +10,13 @@ A sweep file (YAML)::
     worlds: [barn:1, barn:14, office]
     seeds: [0, 1]                    # default [0]
 
+Configurations that are no product of values (the oracle, SGBM and two networks; a network's model only means
+something with its backend) are named `cases`, each a list of overrides; every case runs with every grid point::
+
+    cases:
+      oracle: [perception.backend=oracle]
+      narrow: [perception.backend=stereovoxelnet, perception.model=lifted-sgbm-narrow]
+
 A tune file (YAML) has `name`, `configs`, `set`, `worlds` and `seeds` as a sweep file does, and::
 
     params:                              # the search space: config key -> distribution
@@ -45,7 +52,7 @@ SAMPLERS = ("tpe", "nsga2", "random")
 S = TypeVar("S", "SweepSpec", "TuneSpec")
 # Sections the hand-written parsers before these dataclasses took as empty when null: a YAML section whose entries
 # are all commented out reads as null, and such files keep loading.
-_EMPTY_WHEN_NULL = ("configs", "set", "grid")
+_EMPTY_WHEN_NULL = ("configs", "set", "cases", "grid")
 
 
 def check_folder_name(name: str) -> None:
@@ -78,12 +85,13 @@ def point_id(values: Mapping[str, Any]) -> str:
 
 @dataclass(frozen=True, kw_only=True)
 class SweepSpec:
-    """A sweep: presets and overrides, a grid of overrides, worlds and seeds; one trial per combination.
+    """A sweep: presets and overrides, cases, a grid of overrides, worlds and seeds; one trial per combination.
 
     Attributes:
         name: names the default output folder; one plain folder name.
         configs: preset files over the defaults, in order (paths resolved when the file is read).
         set: `KEY=VALUE` overrides applied to every trial.
+        cases: case name -> `KEY=VALUE` overrides; every case is run with every grid point, in file order.
         grid: config key -> the values to try; every combination is one grid point.
         worlds: world sources.
         seeds: seeds of every world and grid point.
@@ -92,6 +100,8 @@ class SweepSpec:
     name: str = setting(doc="names the default output folder")
     configs: tuple[str, ...] = setting((), doc="presets over the defaults, in order, relative to the file")
     set: tuple[str, ...] = setting((), doc="KEY=VALUE overrides applied to every trial")
+    cases: dict[str, tuple[str, ...]] = field(default_factory=dict, metadata={
+        "doc": "case name -> KEY=VALUE overrides; each case runs with every grid point"})
     grid: dict[str, tuple[Any, ...]] = field(default_factory=dict,
                                              metadata={"doc": "config key -> values; their cartesian product"})
     worlds: tuple[str, ...] = setting(min_len=1, doc="world sources")
@@ -102,15 +112,23 @@ class SweepSpec:
         for key, values in self.grid.items():
             if not values:
                 raise ValueError(f"grid.{key}: must not be empty; give the values to try")
+        for case in self.cases:
+            if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", case):
+                raise ValueError(f"cases.{case}: a case name is a folder name of letters, digits, '.', '_' and "
+                                 f"'-' (it names the case's results folder)")
 
     def variants(self) -> list[tuple[str, tuple[str, ...]]]:
-        """(config id, overrides) for every point of the grid, in a stable order."""
+        """(config id, overrides) for every case and grid point, in a stable order: cases in file order, then the grid.
+
+        A case's id is its name (`name__<grid point>` with a grid), a grid point's alone as `config_id` names it.
+        """
         keys = sorted(self.grid)
-        out = []
-        for values in itertools.product(*(self.grid[k] for k in keys)):
-            overrides = tuple(format_override(k, v) for k, v in zip(keys, values, strict=True))
-            out.append((config_id(overrides), overrides))
-        return out or [("base", ())]
+        points = [tuple(format_override(k, v) for k, v in zip(keys, values, strict=True))
+                  for values in itertools.product(*(self.grid[k] for k in keys))]
+        if not self.cases:
+            return [(config_id(point), point) for point in points] if keys else [("base", ())]
+        return [(f"{case}__{config_id(point)}" if keys else case, (*overrides, *point))
+                for case, overrides in self.cases.items() for point in points]
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -28,6 +28,27 @@ def test_the_tiny_sweep_means_what_it_says():
                                ("policy-hysteresis", ("early_exit.policy=hysteresis",))]
 
 
+def test_cases_run_with_every_grid_point_in_file_order(tmp_path):
+    cases = {"sgbm": ["perception.backend=sgbm"],
+             "narrow": ["perception.backend=stereovoxelnet", "perception.model=lifted-sgbm-narrow"]}
+    spec = load_sweep(write(tmp_path, yaml.safe_dump({**SWEEP, "cases": cases}, sort_keys=False)))
+    assert spec.variants() == [
+        ("sgbm__policy-always-full", ("perception.backend=sgbm", "early_exit.policy=always-full")),
+        ("sgbm__policy-paper", ("perception.backend=sgbm", "early_exit.policy=paper")),
+        ("narrow__policy-always-full", (*cases["narrow"], "early_exit.policy=always-full")),
+        ("narrow__policy-paper", (*cases["narrow"], "early_exit.policy=paper"))]
+    alone = load_sweep(write(tmp_path, yaml.safe_dump({**SWEEP, "cases": cases, "grid": None}, sort_keys=False)))
+    assert alone.variants() == [("sgbm", ("perception.backend=sgbm",)), ("narrow", tuple(cases["narrow"]))]
+
+
+def test_a_case_the_config_refuses_is_named_before_any_trial_runs(tmp_path, capsys):
+    path = write(tmp_path, {**SWEEP, "cases": {"typo": ["perception.backnd=sgbm"]}})
+    assert cli.run(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "configuration typo__policy-always-full" in err[0] and "perception.backnd" in err[0]
+    assert not (tmp_path / "out" / "typo__policy-always-full").exists()
+
+
 def test_defaults_preset_paths_and_empty_sections(tmp_path):
     (tmp_path / "preset.yaml").write_text("trial:\n  timeout_s: 3\n")
     # Sections whose entries are all commented out read as null; they mean "none", as they always did.
@@ -40,7 +61,7 @@ def test_defaults_preset_paths_and_empty_sections(tmp_path):
 
 
 @pytest.mark.parametrize(("changes", "message"), [
-    ({"budget": 3}, "budget: unknown key; allowed keys are configs, grid, name, seeds, set, worlds"),
+    ({"budget": 3}, "budget: unknown key; allowed keys are cases, configs, grid, name, seeds, set, worlds"),
     ({"worlds": []}, "worlds: must not be empty"),
     ({"worlds": None}, "worlds: expected list of str"),
     ({"seeds": [0, -1]}, r"seeds\[1\]: must be >= 0; got -1"),
@@ -49,6 +70,8 @@ def test_defaults_preset_paths_and_empty_sections(tmp_path):
     ({"grid": {"early_exit.policy": "paper"}}, "grid.early_exit.policy: expected list of Any"),
     ({"set": "trial.progress=false"}, "set: expected list of str"),
     ({"name": "a/b"}, "name: 'a/b' must be a plain folder name"),
+    ({"cases": {"sgbm": "perception.backend=sgbm"}}, "cases.sgbm: expected list of str"),
+    ({"cases": {"../up": ["perception.backend=sgbm"]}}, r"cases.../up: a case name is a folder name"),
 ])
 def test_bad_sweep_files_are_one_line_naming_the_file_and_key(tmp_path, changes, message):
     data = {**SWEEP, **changes}
