@@ -126,8 +126,8 @@ class SweepSpec:
         points = [tuple(format_override(k, v) for k, v in zip(keys, values, strict=True))
                   for values in itertools.product(*(self.grid[k] for k in keys))]
         if not self.cases:
-            return [(config_id(point), point) for point in points] if keys else [("base", ())]
-        return [(f"{case}__{config_id(point)}" if keys else case, (*overrides, *point))
+            return [(config_id(point), point) for point in points]  # no grid: one empty point, "base"
+        return [(f"{case}__{config_id(point)}" if point else case, (*overrides, *point))
                 for case, overrides in self.cases.items() for point in points]
 
 
