@@ -28,7 +28,7 @@ import numpy as np
 from scipy.ndimage import binary_dilation
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import load, machine, markdown_table  # noqa: E402
+from common import exit_code, load, machine, markdown_table  # noqa: E402
 from perception import network  # noqa: E402
 
 from simnav.config import load_config  # noqa: E402
@@ -53,9 +53,9 @@ def parse_region(text: str | None) -> tuple[float, float, float, float] | None:
     try:
         x0, y0, x1, y1 = (float(v) for v in text.split(","))
     except ValueError:
-        raise SystemExit(f"--region {text!r}: expected four numbers x0,y0,x1,y1 (m, world)") from None
+        raise ValueError(f"--region {text!r}: expected four numbers x0,y0,x1,y1 (m, world)") from None
     if not (x0 < x1 and y0 < y1):
-        raise SystemExit(f"--region {text!r}: needs x0 < x1 and y0 < y1")
+        raise ValueError(f"--region {text!r}: needs x0 < x1 and y0 < y1")
     return x0, y0, x1, y1
 
 
@@ -91,6 +91,10 @@ def phantom_causes(pyramid, frame, near_solid: np.ndarray, band: tuple[float, fl
 
 
 def main(argv: list[str] | None = None) -> int:
+    return exit_code(run, argv)
+
+
+def run(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("trial", type=Path, help="a finished trial's folder")
     parser.add_argument("--from", dest="start_s", type=float, default=0.0, help="first tick replayed (s)")
@@ -102,21 +106,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--checkpoints", nargs="+", default=[], metavar="PRESET=CKPT",
                         help="networks of a preset with a checkpoint of your own, beside the shipped ones")
     args = parser.parse_args(argv)
-    region = parse_region(args.region)
+    try:
+        region = parse_region(args.region)
+    except ValueError as exc:
+        parser.error(str(exc))
     needed = [args.trial / name for name in ("steps.csv", "config.yaml", "metrics.json")]
     missing = [p.name for p in needed if not p.is_file()]
     if missing:
-        raise SystemExit(f"{args.trial}: not a finished trial folder (no {', '.join(missing)}); give the folder "
-                         f"a `simnav trial` run wrote")
+        parser.error(f"{args.trial}: not a finished trial folder (no {', '.join(missing)}); give the folder a "
+                     f"`simnav trial` run wrote")
     if args.every < 1:
-        raise SystemExit(f"--every must be at least 1, got {args.every}")
+        parser.error(f"--every must be at least 1, got {args.every}")
     cfg = load_config(files=[args.trial / "config.yaml"])
     world = json.loads((args.trial / "metrics.json").read_text())["world"]
     rows = [r for r in read_steps(args.trial / "steps.csv") if args.start_s <= float(r["time_s"]) <= args.end_s]
     rows = rows[::args.every]
     if not rows:
-        raise SystemExit(f"{args.trial}: no tick between {args.start_s} and {args.end_s} s; pick a window inside "
-                         f"the trial")
+        parser.error(f"{args.trial}: no tick between {args.start_s} and {args.end_s} s; pick a window inside the "
+                     f"trial")
     grid = cfg.occupancy.grid()
     backends = {"oracle": OraclePerceiver(grid), "sgbm": SgbmPerceiver(grid, cfg.perception.sgbm)}
     for preset in args.models:
