@@ -30,11 +30,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import load, machine, markdown_table  # noqa: E402
-from perception import network  # noqa: E402
+from perception import add_network_arguments, scored_backends  # noqa: E402
 
 from simnav.config import load_config  # noqa: E402
-from simnav.perception.oracle import OraclePerceiver  # noqa: E402
-from simnav.perception.sgbm import SgbmPerceiver  # noqa: E402
 from simnav.sim.doorways import GAP_DEPTH_M, POST_MARGIN_M, Doorway, free_doorways  # noqa: E402
 from simnav.sim.scene import open_scene  # noqa: E402
 from simnav.types import Pose2D  # noqa: E402
@@ -58,10 +56,7 @@ def gap_voxels(pyramid, frame, door: Doorway, z_band: tuple[float, float]) -> in
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--models", nargs="+", default=["lifted-sgbm", "lifted-sgbm-separable"],
-                        help="network presets (each runs its shipped checkpoint)")
-    parser.add_argument("--checkpoints", nargs="+", default=[], metavar="PRESET=CKPT",
-                        help="networks of a preset with a checkpoint of your own, beside the shipped ones")
+    add_network_arguments(parser, ["lifted-sgbm", "lifted-sgbm-separable"])
     parser.add_argument("--worlds", nargs="+", default=["office", "random:office:1", "random:office:2"])
     parser.add_argument("--distances", nargs="+", type=float, default=[0.5, 0.8, 1.1, 1.5],
                         help="robot distance before the wall's centre line (m)")
@@ -70,17 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-width", type=float, default=1.5, help="widest opening counted (m)")
     args = parser.parse_args(argv)
     cfg = load_config()
-    grid = cfg.occupancy.grid()
-    backends = {"oracle": OraclePerceiver(grid), "sgbm": SgbmPerceiver(grid, cfg.perception.sgbm)}
-    for preset in args.models:
-        backends[f"stereovoxelnet {preset}"] = network(preset, "sparse", cfg)[0]
-    for item in args.checkpoints:
-        preset, sep, path = item.partition("=")
-        if not sep or not Path(path).is_file():
-            parser.error(f"--checkpoints {item!r}: expected PRESET=CKPT with an existing checkpoint file")
-        # Labelled by the run folder and the file: two candidates named cand.pt stay apart.
-        label = f"stereovoxelnet {preset} ({Path(path).resolve().parent.name}/{Path(path).name})"
-        backends[label] = network(preset, "sparse", cfg, Path(path))[0]
+    backends = scored_backends(parser, args, cfg)
     z_band = (cfg.costmap.obstacle_min_height_m, cfg.costmap.obstacle_max_height_m)
     by_distance: dict[float, dict[str, list[int]]] = {d: {name: [] for name in backends} for d in args.distances}
     by_world: dict[str, dict[str, list[int]]] = {w: {name: [] for name in backends} for w in args.worlds}

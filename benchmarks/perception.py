@@ -76,6 +76,33 @@ def network(preset: str, decoder: str, cfg, checkpoint: Path | None = None,
     return StereoVoxelNetPerceiver(model, cfg.occupancy.grid(), cfg.perception.sgbm, precision), weights
 
 
+def add_network_arguments(parser: argparse.ArgumentParser, default_models: list[str]) -> None:
+    """--models (presets, each with its shipped checkpoint) and --checkpoints PRESET=CKPT (weights of your own)."""
+    parser.add_argument("--models", nargs="+", default=default_models,
+                        help="network presets (each runs its shipped checkpoint)")
+    parser.add_argument("--checkpoints", nargs="+", default=[], metavar="PRESET=CKPT",
+                        help="networks of a preset with a checkpoint of your own, beside the shipped ones")
+
+
+def scored_backends(parser: argparse.ArgumentParser, args: argparse.Namespace, cfg) -> dict:
+    """The oracle, SGBM and the networks `add_network_arguments` named, by label (sparse decoders).
+
+    A network with a checkpoint of its own is labelled by the checkpoint's folder and file name, so two candidates
+    named cand.pt stay apart. A --checkpoints item that is not PRESET=CKPT with an existing file is a usage error.
+    """
+    grid = cfg.occupancy.grid()
+    backends = {"oracle": OraclePerceiver(grid), "sgbm": SgbmPerceiver(grid, cfg.perception.sgbm)}
+    for preset in args.models:
+        backends[f"stereovoxelnet {preset}"] = network(preset, "sparse", cfg)[0]
+    for item in args.checkpoints:
+        preset, sep, path = item.partition("=")
+        if not sep or not Path(path).is_file():
+            parser.error(f"--checkpoints {item!r}: expected PRESET=CKPT with an existing checkpoint file")
+        label = f"stereovoxelnet {preset} ({Path(path).resolve().parent.name}/{Path(path).name})"
+        backends[label] = network(preset, "sparse", cfg, Path(path))[0]
+    return backends
+
+
 def time_round_robin(backends: dict, frames: list, level: int) -> dict[str, tuple[list, list, list]]:
     """Per backend: wall ms, MACs and stage ms of each frame, every backend run on a frame before the next frame.
 

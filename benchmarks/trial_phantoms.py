@@ -29,12 +29,10 @@ from scipy.ndimage import binary_dilation
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import exit_code, load, machine, markdown_table  # noqa: E402
-from perception import network  # noqa: E402
+from perception import add_network_arguments, scored_backends  # noqa: E402
 
 from simnav.config import load_config  # noqa: E402
 from simnav.mapping.observation import in_band_voxels  # noqa: E402
-from simnav.perception.oracle import OraclePerceiver  # noqa: E402
-from simnav.perception.sgbm import SgbmPerceiver  # noqa: E402
 from simnav.sim.occupancy import geometry_occupancy  # noqa: E402
 from simnav.sim.scene import open_scene  # noqa: E402
 from simnav.trials.records import read_steps  # noqa: E402
@@ -101,10 +99,7 @@ def run(argv: list[str] | None) -> int:
     parser.add_argument("--to", dest="end_s", type=float, default=float("inf"), help="last tick replayed (s)")
     parser.add_argument("--every", type=int, default=1, help="replay every N-th tick of the window")
     parser.add_argument("--region", default=None, help="x0,y0,x1,y1: count only voxels in this world rectangle")
-    parser.add_argument("--models", nargs="+", default=["lifted-sgbm-narrow"],
-                        help="network presets (each runs its shipped checkpoint)")
-    parser.add_argument("--checkpoints", nargs="+", default=[], metavar="PRESET=CKPT",
-                        help="networks of a preset with a checkpoint of your own, beside the shipped ones")
+    add_network_arguments(parser, ["lifted-sgbm-narrow"])
     args = parser.parse_args(argv)
     try:
         region = parse_region(args.region)
@@ -125,15 +120,7 @@ def run(argv: list[str] | None) -> int:
         parser.error(f"{args.trial}: no tick between {args.start_s} and {args.end_s} s; pick a window inside the "
                      f"trial")
     grid = cfg.occupancy.grid()
-    backends = {"oracle": OraclePerceiver(grid), "sgbm": SgbmPerceiver(grid, cfg.perception.sgbm)}
-    for preset in args.models:
-        backends[f"stereovoxelnet {preset}"] = network(preset, "sparse", cfg)[0]
-    for item in args.checkpoints:
-        preset, sep, path = item.partition("=")
-        if not sep or not Path(path).is_file():
-            parser.error(f"--checkpoints {item!r}: expected PRESET=CKPT with an existing checkpoint file")
-        label = f"stereovoxelnet {preset} ({Path(path).resolve().parent.name}/{Path(path).name})"
-        backends[label] = network(preset, "sparse", cfg, Path(path))[0]
+    backends = scored_backends(parser, args, cfg)
     band = (cfg.costmap.obstacle_min_height_m, cfg.costmap.obstacle_max_height_m)
     voxels = {name: 0 for name in backends}
     causes = {name: np.zeros(len(CAUSES), int) for name in backends}
