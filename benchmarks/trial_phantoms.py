@@ -4,11 +4,11 @@ A trial that ends stuck before a gap the oracle drives through was usually block
 replays the ticks of a finished trial (its folder: `steps.csv`, `config.yaml`, `metrics.json`) between `--from`
 and `--to` seconds: the robot is put at each logged pose, the frame is rendered again (the sensor noise is drawn
 anew, so counts vary a little from the trial's own frames) and every backend perceives it at full depth. Counted
-are the 64^3 voxels in the costmap's obstacle height band (`costmap.obstacle_min_height_m` ..
-`obstacle_max_height_m`, world z of the voxel centre); with `--region` only those whose world centre lies in that
-rectangle. A voxel is a phantom when no voxel within one voxel of it (its 26 neighbours and itself) holds obstacle
-volume (simnav.sim.occupancy.geometry_occupancy: the true solids, seen or not), so a surface placed a voxel off
-is not counted. Each phantom is attributed to a cause by where it lies:
+are the 64^3 voxels the costmap would mark: occupied at `costmap.occupancy_threshold`, in its obstacle height band
+(`costmap.obstacle_min_height_m` .. `obstacle_max_height_m`, world z of the voxel centre); with `--region` only
+those whose world centre lies in that rectangle. A voxel is a phantom when no voxel within one voxel of it (its 26
+neighbours and itself) holds obstacle volume (simnav.sim.occupancy.geometry_occupancy: the true solids, seen or
+not), so a surface placed a voxel off is not counted. Each phantom is attributed to a cause by where it lies:
 - "right eye blind": its centre projects into the left image only (u - f b / z < 0): stereo cannot measure it,
   what a backend reports there comes from one image or from its neighbours;
 - otherwise by camera range (z of the centre): under 1 m, 1-2 m, 2 m and farther.
@@ -57,7 +57,7 @@ def parse_region(text: str | None) -> tuple[float, float, float, float] | None:
     return x0, y0, x1, y1
 
 
-def phantom_causes(pyramid, frame, near_solid: np.ndarray, band: tuple[float, float],
+def phantom_causes(pyramid, frame, near_solid: np.ndarray, band: tuple[float, float], threshold: float,
                    region: tuple[float, float, float, float] | None) -> tuple[int, np.ndarray]:
     """In-band 64^3 voxels of `pyramid` (in `region`) and its phantoms counted per cause of `CAUSES`.
 
@@ -66,12 +66,13 @@ def phantom_causes(pyramid, frame, near_solid: np.ndarray, band: tuple[float, fl
         frame: the rendered stereo frame (its camera and `world_T_cam`).
         near_solid: (64, 64, 64) bool, voxels within one voxel of obstacle volume.
         band: (min, max) world heights of the costmap's obstacle band (m).
+        threshold: the probability from which the costmap counts a voxel (`costmap.occupancy_threshold`).
         region: world rectangle (x0, y0, x1, y1) the voxels must lie in, or None for all.
 
     Returns:
         (voxels counted, (4,) int phantoms per cause).
     """
-    indices, world = in_band_voxels(pyramid, NUM_LEVELS, frame.world_T_cam, band, 0.5)
+    indices, world = in_band_voxels(pyramid, NUM_LEVELS, frame.world_T_cam, band, threshold)
     if region is not None:
         x0, y0, x1, y1 = region
         inside = (world[:, 0] >= x0) & (world[:, 0] < x1) & (world[:, 1] >= y0) & (world[:, 1] < y1)
@@ -133,7 +134,7 @@ def run(argv: list[str] | None) -> int:
             near_solid = binary_dilation(solid, structure=np.ones((3, 3, 3), bool))
             for name, perceiver in backends.items():
                 pyramid, _ = perceiver.infer(frame, NUM_LEVELS)
-                n, counts = phantom_causes(pyramid, frame, near_solid, band, region)
+                n, counts = phantom_causes(pyramid, frame, near_solid, band, cfg.costmap.occupancy_threshold, region)
                 voxels[name] += n
                 causes[name] += counts
                 frames_hit[name] += int(counts.sum() > 0)
