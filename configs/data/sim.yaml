@@ -4,7 +4,8 @@
 #
 # Worlds: procedural cluttered / corridor / office worlds with fresh seeds, plus the shipped office and yard
 # (train) and warehouse (held out: test). Procedural worlds are split by a hash of their name: about 10% val,
-# 10% test. Per world: texture strength (or the world's own) and new texture patterns; per sample: pose (80%
+# 10% test. The warehouse then makes 1584 of the 3024 test frames: score the kinds of world apart with
+# `python benchmarks/eval_by_world.py --data $DATA/sim`. Per world: texture strength (or the world's own) and new texture patterns; per sample: pose (80%
 # with an obstacle 0.3-3 m from the footprint, half of them heading at it), light, sensor model within ZED2-like
 # ranges, camera height +-2 cm and pitch +-0.86 degrees.
 #
