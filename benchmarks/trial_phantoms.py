@@ -14,7 +14,8 @@ not), so a surface placed a voxel off is not counted. Each phantom is attributed
 - otherwise by camera range (z of the centre): under 1 m, 1-2 m, 2 m and farther.
 
     python benchmarks/trial_phantoms.py TRIAL_DIR [--from 14 --to 20] [--every 1] [--region 4.3,3.6,5.9,4.9]
-                                        [--models lifted-sgbm-narrow] [--checkpoints PRESET=CKPT ...]
+                                        [--world barn:235] [--models lifted-sgbm-narrow]
+                                        [--checkpoints PRESET=CKPT ...]
 """
 
 from __future__ import annotations
@@ -100,6 +101,9 @@ def run(argv: list[str] | None) -> int:
     parser.add_argument("--to", dest="end_s", type=float, default=float("inf"), help="last tick replayed (s)")
     parser.add_argument("--every", type=int, default=1, help="replay every N-th tick of the window")
     parser.add_argument("--region", default=None, help="x0,y0,x1,y1: count only voxels in this world rectangle")
+    parser.add_argument("--world", default=None,
+                        help="the trial's world source (barn:235, random:office:3, ...); default: the name in its "
+                             "metrics.json, which is the source for the shipped worlds")
     add_network_arguments(parser, ["lifted-sgbm-narrow"])
     args = parser.parse_args(argv)
     try:
@@ -114,7 +118,7 @@ def run(argv: list[str] | None) -> int:
     if args.every < 1:
         parser.error(f"--every must be at least 1, got {args.every}")
     cfg = load_config(files=[args.trial / "config.yaml"])
-    world = json.loads((args.trial / "metrics.json").read_text())["world"]
+    world = args.world or json.loads((args.trial / "metrics.json").read_text())["world"]
     rows = [r for r in read_steps(args.trial / "steps.csv") if args.start_s <= float(r["time_s"]) <= args.end_s]
     rows = rows[::args.every]
     if not rows:
