@@ -84,9 +84,8 @@ def phantom_causes(pyramid, frame, near_solid: np.ndarray, band: tuple[float, fl
     z = np.maximum(centres[:, 2], 1e-6)
     u = cam.fx_px * centres[:, 0] / z + cam.cx_px
     blind = (u - cam.fx_px * cam.baseline_m / z) < 0
-    counts = np.array([blind.sum(), (~blind & (z < RANGE_EDGES_M[0])).sum(),
-                       (~blind & (z >= RANGE_EDGES_M[0]) & (z < RANGE_EDGES_M[1])).sum(),
-                       (~blind & (z >= RANGE_EDGES_M[1])).sum()])
+    by_range = np.bincount(np.digitize(z[~blind], RANGE_EDGES_M), minlength=len(RANGE_EDGES_M) + 1)
+    counts = np.concatenate(([blind.sum()], by_range))
     return len(indices), counts
 
 
